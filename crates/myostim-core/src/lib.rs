@@ -1,0 +1,41 @@
+//! # myostim-core
+//!
+//! The physiology and stimulation code of myostim, written once for every face of the
+//! project: the stimulator firmware (Cortex-M4F, `f32`), the host library, the CLI and
+//! the Python package (`f64`).
+//!
+//! * `#![no_std]`, no allocator, `#![forbid(unsafe_code)]`.
+//! * Generic over the float type through [`Real`] (implemented for `f32` and `f64`
+//!   with `libm`, so results do not depend on the platform's maths library).
+//! * Units: typed where safety depends on them ([`units`]: pulse width in µs, current in
+//!   mA, frequency in Hz, time in integer µs); SI everywhere else, stated in each doc.
+//!
+//! Modules:
+//! * [`units`]: typed stimulation quantities and their absolute ceilings.
+//! * [`pattern`]: the stimulation pattern (channels of piecewise-constant samples) and
+//!   the pulse timing it implies.
+//! * [`muscle`]: the multi-scale (Huxley-based) muscle of Benoussaad et al. (MODELS.md M1).
+//! * [`knee`]: the seated knee joint moved by quadriceps and hamstrings, its default
+//!   parameter set and its deterministic fixed-step simulation.
+#![cfg_attr(not(test), no_std)]
+#![forbid(unsafe_code)]
+#![deny(missing_docs)]
+// The real-time path must not panic (STYLE.md 7): no unwrap, expect, panic or
+// indexing that can fail outside tests.
+#![cfg_attr(
+    not(test),
+    deny(
+        clippy::unwrap_used,
+        clippy::expect_used,
+        clippy::panic,
+        clippy::indexing_slicing
+    )
+)]
+
+pub mod knee;
+pub mod muscle;
+pub mod pattern;
+mod real;
+pub mod units;
+
+pub use real::Real;

@@ -1,0 +1,102 @@
+//! The host's error type: one enum with structured fields (STYLE.md 6).
+
+use std::path::PathBuf;
+
+use myostim_core::knee::SimError;
+use myostim_core::muscle::ParamError;
+use myostim_core::pattern::PatternError;
+
+/// Result with the host's [`Error`].
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+/// Everything that can go wrong on the host side. Each variant says what and where.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A file could not be read or written.
+    #[error("{action} {}: {source}", path.display())]
+    Io {
+        /// "cannot read", "cannot write", …
+        action: &'static str,
+        /// The file.
+        path: PathBuf,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// A model file is not valid TOML of the expected form (unknown or missing keys,
+    /// wrong types); the message carries the line and the key.
+    #[error("model file{}: {message}", fmt_origin(.origin))]
+    ModelSyntax {
+        /// Where the text came from (a path), if known.
+        origin: Option<String>,
+        /// The parser's message.
+        message: String,
+    },
+    /// A model parameter is outside its range.
+    #[error("model file{}: {source}", fmt_origin(.origin))]
+    ModelValue {
+        /// Where the text came from (a path), if known.
+        origin: Option<String>,
+        /// Which parameter, its value and range.
+        source: ParamError,
+    },
+    /// A pattern file is not valid JSON of the expected form.
+    #[error("pattern file{}: {message}", fmt_origin(.origin))]
+    PatternSyntax {
+        /// Where the text came from (a path), if known.
+        origin: Option<String>,
+        /// The parser's message (with line and column).
+        message: String,
+    },
+    /// A pattern's content is invalid; the message names the channel, sample and value.
+    #[error("pattern{}: {message}", fmt_origin(.origin))]
+    PatternValue {
+        /// Where the pattern came from (a path), if known.
+        origin: Option<String>,
+        /// What is wrong and where.
+        message: String,
+    },
+    /// A pattern failed the core's validation.
+    #[error("pattern{}: channel '{channel}': {source}", fmt_origin(.origin))]
+    PatternCore {
+        /// Where the pattern came from (a path), if known.
+        origin: Option<String>,
+        /// The channel's name.
+        channel: String,
+        /// The core's finding (its channel index is the pattern's channel order).
+        source: PatternError,
+    },
+    /// A simulation setting is invalid.
+    #[error("simulation: {0}")]
+    Settings(String),
+    /// The simulation refused to start or stopped.
+    #[error("simulation: {0}")]
+    Simulation(SimError),
+}
+
+fn fmt_origin(o: &Option<String>) -> String {
+    match o {
+        Some(p) => format!(" {p}"),
+        None => String::new(),
+    }
+}
+
+impl Error {
+    /// Attaches the origin (a file path) to a model or pattern error that has none.
+    pub fn with_origin(self, path: &std::path::Path) -> Self {
+        let p = Some(path.display().to_string());
+        match self {
+            Error::ModelSyntax { origin: None, message } => Error::ModelSyntax { origin: p, message },
+            Error::ModelValue { origin: None, source } => Error::ModelValue { origin: p, source },
+            Error::PatternSyntax { origin: None, message } => {
+                Error::PatternSyntax { origin: p, message }
+            }
+            Error::PatternValue { origin: None, message } => {
+                Error::PatternValue { origin: p, message }
+            }
+            Error::PatternCore { origin: None, channel, source } => {
+                Error::PatternCore { origin: p, channel, source }
+            }
+            other => other,
+        }
+    }
+}

@@ -1,0 +1,342 @@
+//! Simulation runs of the knee model, collected as columns with unit-carrying names.
+
+use std::io::Write;
+
+use myostim_core::knee::{self, KneeOutput, KneeParams, MuscleInputs, SimConfig, SimStats};
+use myostim_core::pattern::{Channel, Pattern};
+use myostim_core::units::Micros;
+use myostim_core::Real;
+
+use crate::pattern::StimPattern;
+use crate::{Error, Result};
+
+/// The muscles of the knee model, by the names patterns use.
+pub const KNEE_MUSCLES: [&str; 2] = ["quadriceps", "hamstrings"];
+
+/// Settings of a run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SimOptions {
+    /// Integration step (µs).
+    pub step_us: u64,
+    /// Keep one output row every this many steps (the first and last rows are always kept).
+    pub output_every: u32,
+    /// Initial knee flexion (degrees); `None`: the model's rest angle.
+    pub initial_angle_deg: Option<f64>,
+}
+
+impl Default for SimOptions {
+    fn default() -> Self {
+        SimOptions {
+            step_us: 1000,
+            output_every: 1,
+            initial_angle_deg: None,
+        }
+    }
+}
+
+/// The time series of one muscle.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct MuscleSeries {
+    /// Force (N).
+    pub force_n: Vec<f64>,
+    /// Recruitment commanded by the pattern (fraction of fibres).
+    pub recruitment: Vec<f64>,
+    /// Torque about the knee (N·m).
+    pub torque_n_m: Vec<f64>,
+    /// Chemical control Πc (0–1).
+    pub pi_c: Vec<f64>,
+    /// CE stiffness (N/m).
+    pub stiffness_n_per_m: Vec<f64>,
+    /// CE strain (dimensionless).
+    pub ce_strain: Vec<f64>,
+}
+
+/// A simulated knee trajectory.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Trajectory {
+    /// Time (s).
+    pub t_s: Vec<f64>,
+    /// Knee flexion (degrees; 0 = full extension).
+    pub knee_flexion_deg: Vec<f64>,
+    /// Knee flexion velocity (degrees/s).
+    pub knee_velocity_deg_s: Vec<f64>,
+    /// The quadriceps.
+    pub quadriceps: MuscleSeries,
+    /// The hamstrings.
+    pub hamstrings: MuscleSeries,
+    /// The run's counters.
+    pub stats: SimStats,
+}
+
+impl MuscleSeries {
+    fn push<T: Real>(&mut self, m: &knee::MuscleOutput<T>) {
+        self.force_n.push(m.force.to_f64());
+        self.recruitment.push(m.recruitment.to_f64());
+        self.torque_n_m.push(m.torque.to_f64());
+        self.pi_c.push(m.pi_c.to_f64());
+        self.stiffness_n_per_m.push(m.stiffness.to_f64());
+        self.ce_strain.push(m.ce_strain.to_f64());
+    }
+}
+
+impl Trajectory {
+    fn push<T: Real>(&mut self, o: &KneeOutput<T>) {
+        self.t_s.push(o.t.0 as f64 * 1e-6);
+        self.knee_flexion_deg.push(o.theta.to_f64().to_degrees());
+        self.knee_velocity_deg_s.push(o.theta_dot.to_f64().to_degrees());
+        self.quadriceps.push(&o.quadriceps);
+        self.hamstrings.push(&o.hamstrings);
+    }
+
+    /// The columns in output order, each with its unit-carrying name.
+    pub fn columns(&self) -> Vec<(String, &[f64])> {
+        let mut cols: Vec<(String, &[f64])> = vec![
+            ("t_s".into(), &self.t_s),
+            ("knee_flexion_deg".into(), &self.knee_flexion_deg),
+            ("knee_velocity_deg_s".into(), &self.knee_velocity_deg_s),
+        ];
+        for (name, m) in [("quadriceps", &self.quadriceps), ("hamstrings", &self.hamstrings)] {
+            cols.push((format!("{name}_force_N"), &m.force_n));
+            cols.push((format!("{name}_recruitment"), &m.recruitment));
+            cols.push((format!("{name}_torque_N_m"), &m.torque_n_m));
+            cols.push((format!("{name}_pi_c"), &m.pi_c));
+            cols.push((format!("{name}_stiffness_N_per_m"), &m.stiffness_n_per_m));
+            cols.push((format!("{name}_ce_strain"), &m.ce_strain));
+        }
+        cols
+    }
+
+    /// Writes the trajectory as CSV: one header line of unit-carrying names, then one
+    /// row per output instant (shortest round-trip decimal form of each `f64`).
+    pub fn write_csv(&self, w: &mut dyn Write) -> std::io::Result<()> {
+        let cols = self.columns();
+        let header: Vec<&str> = cols.iter().map(|(n, _)| n.as_str()).collect();
+        writeln!(w, "{}", header.join(","))?;
+        for i in 0..self.t_s.len() {
+            let mut first = true;
+            for (_, c) in &cols {
+                if !first {
+                    w.write_all(b",")?;
+                }
+                first = false;
+                write!(w, "{}", c[i])?;
+            }
+            w.write_all(b"\n")?;
+        }
+        Ok(())
+    }
+
+    /// The trajectory as a JSON object: `columns` (name → array), `summary`, `stats`.
+    pub fn to_json(&self) -> serde_json::Value {
+        let mut columns = serde_json::Map::new();
+        for (name, c) in self.columns() {
+            columns.insert(name, serde_json::json!(c));
+        }
+        serde_json::json!({
+            "columns": columns,
+            "summary": self.summary().to_json(),
+            "stats": stats_json(&self.stats),
+        })
+    }
+
+    /// Key figures of the run.
+    pub fn summary(&self) -> Summary {
+        let mut s = Summary {
+            duration_s: self.t_s.last().copied().unwrap_or(0.0),
+            final_angle_deg: self.knee_flexion_deg.last().copied().unwrap_or(f64::NAN),
+            min_angle_deg: f64::INFINITY,
+            t_min_angle_s: 0.0,
+            max_angle_deg: f64::NEG_INFINITY,
+            peak_quadriceps_force_n: 0.0,
+            peak_hamstrings_force_n: 0.0,
+        };
+        for (i, &a) in self.knee_flexion_deg.iter().enumerate() {
+            if a < s.min_angle_deg {
+                s.min_angle_deg = a;
+                s.t_min_angle_s = self.t_s[i];
+            }
+            s.max_angle_deg = s.max_angle_deg.max(a);
+        }
+        s.peak_quadriceps_force_n = self.quadriceps.force_n.iter().copied().fold(0.0, f64::max);
+        s.peak_hamstrings_force_n = self.hamstrings.force_n.iter().copied().fold(0.0, f64::max);
+        s
+    }
+
+    /// Knee flexion (degrees) at time `t_s`, linearly interpolated between rows.
+    pub fn angle_at(&self, t_s: f64) -> Option<f64> {
+        let i = self.t_s.partition_point(|&t| t < t_s);
+        if i == 0 {
+            return self.knee_flexion_deg.first().copied().filter(|_| self.t_s[0] == t_s);
+        }
+        let (t0, t1) = (self.t_s[i - 1], *self.t_s.get(i)?);
+        let (a0, a1) = (self.knee_flexion_deg[i - 1], self.knee_flexion_deg[i]);
+        Some(a0 + (a1 - a0) * (t_s - t0) / (t1 - t0))
+    }
+}
+
+fn stats_json(s: &SimStats) -> serde_json::Value {
+    serde_json::json!({
+        "steps": s.steps,
+        "substeps": s.substeps,
+        "pulses": s.pulses,
+        "denominator_guards": s.denominator_guards,
+        "slack_resets": s.slack_resets,
+    })
+}
+
+/// Key figures of a trajectory.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Summary {
+    /// Simulated duration (s).
+    pub duration_s: f64,
+    /// Knee flexion at the end (degrees).
+    pub final_angle_deg: f64,
+    /// Smallest flexion reached, i.e. the most extended (degrees).
+    pub min_angle_deg: f64,
+    /// When it was reached (s).
+    pub t_min_angle_s: f64,
+    /// Largest flexion reached (degrees).
+    pub max_angle_deg: f64,
+    /// Peak quadriceps force (N).
+    pub peak_quadriceps_force_n: f64,
+    /// Peak hamstrings force (N).
+    pub peak_hamstrings_force_n: f64,
+}
+
+impl Summary {
+    /// As a JSON object with unit-carrying keys.
+    pub fn to_json(&self) -> serde_json::Value {
+        serde_json::json!({
+            "duration_s": self.duration_s,
+            "final_angle_deg": self.final_angle_deg,
+            "min_angle_deg": self.min_angle_deg,
+            "t_min_angle_s": self.t_min_angle_s,
+            "max_angle_deg": self.max_angle_deg,
+            "peak_quadriceps_force_N": self.peak_quadriceps_force_n,
+            "peak_hamstrings_force_N": self.peak_hamstrings_force_n,
+        })
+    }
+}
+
+/// Maps the pattern's channels onto the knee's muscles; a channel for any other
+/// muscle is an error (the knee model would silently ignore it otherwise).
+pub fn knee_inputs(pattern: &StimPattern) -> Result<MuscleInputs> {
+    for c in &pattern.channels {
+        if !KNEE_MUSCLES.contains(&c.muscle.as_str()) {
+            return Err(Error::PatternValue {
+                origin: None,
+                message: format!(
+                    "channel '{}': the knee model has no such muscle (it has {})",
+                    c.muscle,
+                    KNEE_MUSCLES.join(", ")
+                ),
+            });
+        }
+    }
+    Ok(MuscleInputs {
+        quadriceps: pattern.channel_of("quadriceps"),
+        hamstrings: pattern.channel_of("hamstrings"),
+    })
+}
+
+/// Simulates the knee model in the float type `T` (`f64` on the host, `f32` as on the
+/// MCU) for `duration_s` seconds under `pattern`.
+pub fn simulate_knee_in<T: Real>(
+    params: &KneeParams<f64>,
+    pattern: &StimPattern,
+    duration_s: f64,
+    options: &SimOptions,
+) -> Result<Trajectory> {
+    let duration = match Micros::from_seconds(duration_s) {
+        Some(d) if d.0 > 0 => d,
+        _ => {
+            return Err(Error::Settings(format!(
+                "duration {duration_s} s: must be a finite number of seconds above 0"
+            )))
+        }
+    };
+    if options.output_every == 0 {
+        return Err(Error::Settings("output_every must be at least 1".into()));
+    }
+    let inputs = knee_inputs(pattern)?;
+    let params_t: KneeParams<T> = params.cast();
+    let samples = pattern.cast_samples::<T>();
+    let channels: Vec<Channel<'_, T>> = samples.iter().map(|s| Channel { samples: s }).collect();
+    let core = Pattern {
+        channels: &channels,
+        end: pattern.end,
+    };
+    let initial_angle = match options.initial_angle_deg {
+        Some(a) if !a.is_finite() => {
+            return Err(Error::Settings(format!("initial angle {a}°: not finite")))
+        }
+        Some(a) => Some(T::from_f64(a.to_radians())),
+        None => None,
+    };
+    let config = SimConfig {
+        step: Micros(options.step_us),
+        initial_angle,
+        initial_velocity: T::zero(),
+    };
+    let rows = (duration.0 / options.step_us.max(1)) / u64::from(options.output_every) + 2;
+    let mut traj = Trajectory::default();
+    traj.t_s.reserve(rows as usize);
+    let stats = knee::simulate(
+        &params_t,
+        &core,
+        inputs,
+        &config,
+        duration,
+        options.output_every,
+        |o| traj.push(o),
+    )
+    .map_err(Error::Simulation)?;
+    traj.stats = stats;
+    Ok(traj)
+}
+
+/// Simulates the knee model in `f64`.
+pub fn simulate_knee(
+    params: &KneeParams<f64>,
+    pattern: &StimPattern,
+    duration_s: f64,
+    options: &SimOptions,
+) -> Result<Trajectory> {
+    simulate_knee_in::<f64>(params, pattern, duration_s, options)
+}
+
+/// A pattern of one channel: a train at `frequency_hz` whose pulse width ramps in
+/// `ramp_samples` equal steps up to `pulse_width_us` over `ramp_s`, holds until
+/// `stop_s`, then stops; the pattern lasts `duration_s`. (The demo's and tests' input.)
+pub fn ramp_pattern(
+    muscle: &str,
+    pulse_width_us: f64,
+    amplitude_ma: f64,
+    frequency_hz: f64,
+    ramp_s: f64,
+    ramp_samples: usize,
+    stop_s: f64,
+    duration_s: f64,
+) -> Result<StimPattern> {
+    let n = ramp_samples.max(1);
+    let mut t_s = Vec::with_capacity(n + 1);
+    let mut pw = Vec::with_capacity(n + 1);
+    for i in 0..n {
+        t_s.push(ramp_s * i as f64 / n as f64);
+        pw.push(pulse_width_us * (i + 1) as f64 / n as f64);
+    }
+    if stop_s < duration_s {
+        t_s.push(stop_s);
+        pw.push(0.0);
+    }
+    StimPattern::from_arrays(
+        duration_s,
+        vec![crate::pattern::ChannelArrays {
+            muscle: muscle.into(),
+            t_s,
+            pulse_width_us: pw,
+            amplitude_ma: vec![amplitude_ma],
+            frequency_hz: vec![frequency_hz],
+        }],
+    )
+}

@@ -1,0 +1,55 @@
+//! `myostim simulate`.
+
+use anyhow::{Context, Result};
+use myostim_host::pattern::StimPattern;
+use myostim_host::simulate::{simulate_knee, SimOptions};
+
+use crate::cli::{Format, SimulateArgs};
+
+pub fn run(args: &SimulateArgs, quiet: bool) -> Result<()> {
+    let model = myostim_host::model::load(&args.model)?;
+    let pattern = StimPattern::load(&args.pattern)?;
+    let options = SimOptions {
+        step_us: args.step_us,
+        output_every: args.output_every,
+        initial_angle_deg: args.initial_angle_deg,
+    };
+    let traj = simulate_knee(&model, &pattern, args.duration, &options)?;
+    match args.format {
+        Format::Csv => myostim_host::io::write_atomic(&args.out, |w| traj.write_csv(w))?,
+        Format::Json => {
+            let v = traj.to_json();
+            myostim_host::io::write_atomic(&args.out, |w| {
+                serde_json::to_writer(&mut *w, &v)?;
+                w.write_all(b"\n")
+            })?
+        }
+    }
+    let s = traj.summary();
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string(&s.to_json()).context("cannot format the summary")?
+        );
+    } else if !quiet {
+        println!(
+            "simulated {:.3} s ({} steps, {} pulses): final knee flexion {:.2}°, most extended {:.2}° at {:.3} s; peak forces quadriceps {:.1} N, hamstrings {:.1} N",
+            s.duration_s,
+            traj.stats.steps,
+            traj.stats.pulses,
+            s.final_angle_deg,
+            s.min_angle_deg,
+            s.t_min_angle_s,
+            s.peak_quadriceps_force_n,
+            s.peak_hamstrings_force_n
+        );
+        if traj.stats.denominator_guards > 0 {
+            println!(
+                "warning: the CE strain-rate denominator guard engaged {} times: the model left its valid range",
+                traj.stats.denominator_guards
+            );
+        }
+        println!("wrote {}", args.out.display());
+    }
+    Ok(())
+}

@@ -1,0 +1,75 @@
+"""Type stubs of myostim's native module."""
+
+from os import PathLike
+from typing import Literal, Mapping, Optional, Sequence, Union
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+PULSE_WIDTH_CEILING_US: float
+"""The code's absolute ceiling of a phase's pulse width (µs)."""
+
+class MyostimError(Exception):
+    """Base class of myostim's errors."""
+
+class ModelError(MyostimError):
+    """An invalid model (file or parameter)."""
+
+class PatternError(MyostimError):
+    """An invalid stimulation pattern."""
+
+class SimulationError(MyostimError):
+    """A simulation that could not run or diverged."""
+
+class FileError(MyostimError):
+    """A file that could not be read or written."""
+
+_Values = Union[float, Sequence[float], npt.NDArray[np.floating]]
+
+class Pattern:
+    """Per muscle, piecewise-constant samples of pulse width (µs), amplitude (mA) and
+    frequency (Hz) starting at ``t_s`` (s), until ``duration_s``."""
+
+    def __init__(self, duration_s: float, channels: Mapping[str, Mapping[str, _Values]]) -> None: ...
+    @staticmethod
+    def from_json(text: str) -> "Pattern": ...
+    @staticmethod
+    def load(path: Union[str, PathLike[str]]) -> "Pattern": ...
+    def to_json(self) -> str: ...
+    def save(self, path: Union[str, PathLike[str]]) -> None: ...
+    @property
+    def duration_s(self) -> float: ...
+    @property
+    def muscles(self) -> list[str]: ...
+    def channel(self, muscle: str) -> dict[str, npt.NDArray[np.float64]]: ...
+    def __eq__(self, other: object) -> bool: ...
+
+class KneeModel:
+    """The seated knee model: quadriceps, hamstrings and shank (MODELS.md M1)."""
+
+    @staticmethod
+    def default() -> "KneeModel": ...
+    @staticmethod
+    def from_toml(text: str) -> "KneeModel": ...
+    @staticmethod
+    def load(path: Union[str, PathLike[str]]) -> "KneeModel": ...
+    def to_toml(self) -> str: ...
+    @staticmethod
+    def param_names() -> list[str]: ...
+    def get(self, name: str) -> float: ...
+    def with_param(self, name: str, value: float) -> "KneeModel": ...
+    def simulate(
+        self,
+        pattern: Pattern,
+        duration_s: float,
+        *,
+        step_us: int = 1000,
+        output_every: int = 1,
+        initial_angle_deg: Optional[float] = None,
+        precision: Literal["f64", "f32"] = "f64",
+    ) -> dict[str, npt.NDArray[np.float64]]:
+        """Columns keyed by unit-carrying names: ``t_s``, ``knee_flexion_deg``,
+        ``knee_velocity_deg_s``, and per muscle ``<m>_force_N``, ``<m>_recruitment``,
+        ``<m>_torque_N_m``, ``<m>_pi_c``, ``<m>_stiffness_N_per_m``, ``<m>_ce_strain``."""
+    def __eq__(self, other: object) -> bool: ...

@@ -1,0 +1,295 @@
+//! `myostim._native`: the thin pyo3 layer over myostim-host. It converts numpy arrays
+//! and Python values to the host's types and back, and turns the host's errors into
+//! myostim's exception classes; it computes nothing itself.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+use myostim_core::knee::KneeParams;
+use myostim_host::pattern::{ChannelArrays, StimPattern};
+use myostim_host::simulate::{simulate_knee_in, SimOptions, Trajectory};
+use myostim_host::Error;
+use numpy::{AllowTypeChange, PyArray1, PyArrayLike1};
+use pyo3::create_exception;
+use pyo3::exceptions::{PyException, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+create_exception!(_native, MyostimError, PyException, "Base class of myostim's errors.");
+create_exception!(_native, ModelError, MyostimError, "An invalid model (file or parameter).");
+create_exception!(_native, PatternError, MyostimError, "An invalid stimulation pattern.");
+create_exception!(_native, SimulationError, MyostimError, "A simulation that could not run or diverged.");
+create_exception!(_native, FileError, MyostimError, "A file that could not be read or written.");
+
+fn to_py(e: Error) -> PyErr {
+    let msg = e.to_string();
+    match e {
+        Error::Io { .. } => FileError::new_err(msg),
+        Error::ModelSyntax { .. } | Error::ModelValue { .. } => ModelError::new_err(msg),
+        Error::PatternSyntax { .. } | Error::PatternValue { .. } | Error::PatternCore { .. } => {
+            PatternError::new_err(msg)
+        }
+        Error::Settings(_) | Error::Simulation(_) => SimulationError::new_err(msg),
+    }
+}
+
+/// The seated knee model (quadriceps, hamstrings, shank; MODELS.md M1).
+#[pyclass(module = "myostim._native", frozen)]
+#[derive(Debug, Clone)]
+struct KneeModel {
+    params: KneeParams<f64>,
+}
+
+#[pymethods]
+impl KneeModel {
+    /// The built-in illustrative model.
+    #[staticmethod]
+    fn default() -> Self {
+        KneeModel {
+            params: KneeParams::default(),
+        }
+    }
+
+    /// A model from TOML text (the form `to_toml` and `myostim model show knee` give).
+    #[staticmethod]
+    fn from_toml(text: &str) -> PyResult<Self> {
+        myostim_host::model::from_toml(text)
+            .map(|params| KneeModel { params })
+            .map_err(to_py)
+    }
+
+    /// A model from a TOML file.
+    #[staticmethod]
+    fn load(path: PathBuf) -> PyResult<Self> {
+        myostim_host::model::load(&path.to_string_lossy())
+            .map(|params| KneeModel { params })
+            .map_err(to_py)
+    }
+
+    /// The model as TOML text.
+    fn to_toml(&self) -> String {
+        myostim_host::model::to_toml(&self.params)
+    }
+
+    /// The names of every parameter (`table.key`).
+    #[staticmethod]
+    fn param_names() -> Vec<String> {
+        myostim_host::model::param_names()
+    }
+
+    /// One parameter's value by its `table.key` name.
+    fn get(&self, name: &str) -> PyResult<f64> {
+        myostim_host::model::get_param(&self.params, name).map_err(to_py)
+    }
+
+    /// A copy with one parameter changed (validated).
+    fn with_param(&self, name: &str, value: f64) -> PyResult<Self> {
+        myostim_host::model::with_param(&self.params, name, value)
+            .map(|params| KneeModel { params })
+            .map_err(to_py)
+    }
+
+    /// Simulates `duration_s` seconds under `pattern`; returns a dict of numpy arrays
+    /// keyed by unit-carrying column names (as the CLI's CSV).
+    #[pyo3(signature = (pattern, duration_s, *, step_us=1000, output_every=1, initial_angle_deg=None, precision="f64"))]
+    fn simulate<'py>(
+        &self,
+        py: Python<'py>,
+        pattern: &Pattern,
+        duration_s: f64,
+        step_us: u64,
+        output_every: u32,
+        initial_angle_deg: Option<f64>,
+        precision: &str,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let options = SimOptions {
+            step_us,
+            output_every,
+            initial_angle_deg,
+        };
+        let params = self.params;
+        let pat = pattern.inner.clone();
+        let traj: Trajectory = match precision {
+            "f64" => py.detach(|| simulate_knee_in::<f64>(&params, &pat, duration_s, &options)),
+            "f32" => py.detach(|| simulate_knee_in::<f32>(&params, &pat, duration_s, &options)),
+            other => {
+                return Err(PyValueError::new_err(format!(
+                    "precision = '{other}': expected 'f64' or 'f32'"
+                )))
+            }
+        }
+        .map_err(to_py)?;
+        let out = PyDict::new(py);
+        for (name, col) in traj.columns() {
+            out.set_item(name, PyArray1::from_slice(py, col))?;
+        }
+        Ok(out)
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "KneeModel(quadriceps Fcm = {} N, hamstrings Fcm = {} N, J = {} kg·m²)",
+            self.params.quadriceps.f_cm, self.params.hamstrings.f_cm, self.params.joint.inertia
+        )
+    }
+
+    fn __eq__(&self, other: &Self) -> bool {
+        self.params == other.params
+    }
+}
+
+/// Arrays of one channel: a float, a sequence or a numpy array.
+fn values(obj: &Bound<'_, PyAny>, what: &str, muscle: &str) -> PyResult<Vec<f64>> {
+    if let Ok(x) = obj.extract::<f64>() {
+        return Ok(vec![x]);
+    }
+    let arr: PyArrayLike1<'_, f64, AllowTypeChange> = obj.extract().map_err(|_| {
+        PatternError::new_err(format!(
+            "channel '{muscle}': {what} must be a number or a 1-D array of numbers"
+        ))
+    })?;
+    Ok(arr.as_array().to_vec())
+}
+
+/// A stimulation pattern: per muscle, piecewise-constant samples of pulse width (µs),
+/// amplitude (mA) and frequency (Hz) starting at `t_s` (s), until `duration_s`.
+#[pyclass(module = "myostim._native", frozen)]
+#[derive(Debug, Clone)]
+struct Pattern {
+    inner: StimPattern,
+}
+
+#[pymethods]
+impl Pattern {
+    /// `Pattern(duration_s, {"quadriceps": {"t_s": …, "pulse_width_us": …,
+    /// "amplitude_mA": …, "frequency_Hz": …}, …})`; each value a number (for every
+    /// sample) or an array (one per sample).
+    #[new]
+    fn new(duration_s: f64, channels: &Bound<'_, PyDict>) -> PyResult<Self> {
+        let mut arrays = Vec::with_capacity(channels.len());
+        for (name, spec) in channels.iter() {
+            let muscle: String = name
+                .extract()
+                .map_err(|_| PatternError::new_err("channel names must be strings"))?;
+            let spec = spec.cast::<PyDict>().map_err(|_| {
+                PatternError::new_err(format!("channel '{muscle}': expected a dict of arrays"))
+            })?;
+            let keys = ["t_s", "pulse_width_us", "amplitude_mA", "frequency_Hz"];
+            for k in spec.keys() {
+                let k: String = k.extract()?;
+                if !keys.contains(&k.as_str()) {
+                    return Err(PatternError::new_err(format!(
+                        "channel '{muscle}': unknown key '{k}' (expected {})",
+                        keys.join(", ")
+                    )));
+                }
+            }
+            let get = |k: &str| -> PyResult<Vec<f64>> {
+                let v = spec.get_item(k)?.ok_or_else(|| {
+                    PatternError::new_err(format!("channel '{muscle}': missing '{k}'"))
+                })?;
+                values(&v, k, &muscle)
+            };
+            arrays.push(ChannelArrays {
+                t_s: get("t_s")?,
+                pulse_width_us: get("pulse_width_us")?,
+                amplitude_ma: get("amplitude_mA")?,
+                frequency_hz: get("frequency_Hz")?,
+                muscle,
+            });
+        }
+        StimPattern::from_arrays(duration_s, arrays)
+            .map(|inner| Pattern { inner })
+            .map_err(to_py)
+    }
+
+    /// A pattern from JSON text (the file form).
+    #[staticmethod]
+    fn from_json(text: &str) -> PyResult<Self> {
+        StimPattern::from_json(text)
+            .map(|inner| Pattern { inner })
+            .map_err(to_py)
+    }
+
+    /// A pattern from a JSON file.
+    #[staticmethod]
+    fn load(path: PathBuf) -> PyResult<Self> {
+        StimPattern::load(&path)
+            .map(|inner| Pattern { inner })
+            .map_err(to_py)
+    }
+
+    /// The pattern as JSON text.
+    fn to_json(&self) -> String {
+        self.inner.to_json()
+    }
+
+    /// Writes the pattern as a JSON file (atomically).
+    fn save(&self, path: PathBuf) -> PyResult<()> {
+        self.inner.save(&path).map_err(to_py)
+    }
+
+    /// The duration (s).
+    #[getter]
+    fn duration_s(&self) -> f64 {
+        self.inner.duration_s()
+    }
+
+    /// The stimulated muscles, in channel order.
+    #[getter]
+    fn muscles(&self) -> Vec<String> {
+        self.inner.channels.iter().map(|c| c.muscle.clone()).collect()
+    }
+
+    /// One channel's samples as a dict of numpy arrays.
+    fn channel<'py>(&self, py: Python<'py>, muscle: &str) -> PyResult<Bound<'py, PyDict>> {
+        let arrays = self.inner.to_arrays();
+        let c = arrays
+            .into_iter()
+            .find(|c| c.muscle == muscle)
+            .ok_or_else(|| {
+                PatternError::new_err(format!("the pattern has no channel '{muscle}'"))
+            })?;
+        let out = PyDict::new(py);
+        let cols: BTreeMap<&str, Vec<f64>> = [
+            ("t_s", c.t_s),
+            ("pulse_width_us", c.pulse_width_us),
+            ("amplitude_mA", c.amplitude_ma),
+            ("frequency_Hz", c.frequency_hz),
+        ]
+        .into_iter()
+        .collect();
+        for (k, v) in cols {
+            out.set_item(k, PyArray1::from_vec(py, v))?;
+        }
+        Ok(out)
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Pattern(duration_s={}, muscles={:?})",
+            self.inner.duration_s(),
+            self.muscles()
+        )
+    }
+
+    fn __eq__(&self, other: &Self) -> bool {
+        self.inner == other.inner
+    }
+}
+
+/// The native module.
+#[pymodule]
+fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    let py = m.py();
+    m.add_class::<KneeModel>()?;
+    m.add_class::<Pattern>()?;
+    m.add("MyostimError", py.get_type::<MyostimError>())?;
+    m.add("ModelError", py.get_type::<ModelError>())?;
+    m.add("PatternError", py.get_type::<PatternError>())?;
+    m.add("SimulationError", py.get_type::<SimulationError>())?;
+    m.add("FileError", py.get_type::<FileError>())?;
+    m.add("PULSE_WIDTH_CEILING_US", myostim_core::units::PULSE_WIDTH_CEILING_US)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}
