@@ -3,10 +3,35 @@
 #![deny(missing_docs)]
 
 use myostim_host::pattern::StimPattern;
-use myostim_host::simulate::ramp_pattern;
+use myostim_host::simulate::Ramp;
 
 /// The demo's pattern: 20 Hz quadriceps train ramping in ten 0.1 s steps to 420 µs,
 /// held until 3 s, off until 5 s (40 mA).
 pub fn demo_pattern() -> StimPattern {
-    ramp_pattern("quadriceps", 420.0, 40.0, 20.0, 1.0, 10, 3.0, 5.0).expect("valid demo pattern")
+    Ramp::demo().to_pattern().expect("valid demo pattern")
+}
+
+/// A ramp on `muscle` (see [`Ramp`]).
+#[allow(clippy::too_many_arguments)]
+pub fn ramp(
+    muscle: &str,
+    pulse_width_us: f64,
+    frequency_hz: f64,
+    ramp_s: f64,
+    ramp_steps: usize,
+    stop_s: f64,
+    duration_s: f64,
+) -> StimPattern {
+    Ramp {
+        muscle: muscle.into(),
+        pulse_width_us,
+        amplitude_ma: 40.0,
+        frequency_hz,
+        ramp_s,
+        ramp_steps,
+        stop_s,
+        duration_s,
+    }
+    .to_pattern()
+    .expect("valid ramp")
 }

@@ -4,14 +4,19 @@ use std::path::PathBuf;
 
 use clap::{Parser, Subcommand, ValueEnum};
 
+/// The exit codes, shown under every help screen.
+pub const EXIT_CODES: &str = "\
+Exit codes:
+  0  success
+  1  the command failed (unreadable file, invalid model or pattern, failed simulation);
+     the message names the problem and where, and no output file is written
+  2  the command line itself is wrong";
+
 /// myostim: functional electrical stimulation toolkit — models, patterns, simulation.
-///
-/// Exit codes: 0 success; 1 the command failed (bad input, invalid model or pattern,
-/// failed simulation; nothing is written); 2 the command line itself is wrong.
 #[derive(Debug, Parser)]
-#[command(name = "myostim", version, about, long_about = None)]
+#[command(name = "myostim", version, after_help = EXIT_CODES)]
 pub struct Cli {
-    /// Print nothing but errors.
+    /// Print nothing but errors (and what --json asks for).
     #[arg(long, short, global = true)]
     pub quiet: bool,
     /// The command.
@@ -61,6 +66,7 @@ pub enum Format {
 
 /// `myostim simulate …`
 #[derive(Debug, clap::Args)]
+#[command(after_help = EXIT_CODES)]
 pub struct SimulateArgs {
     /// The model: a TOML file, or `default` for the built-in knee.
     #[arg(long, default_value = "default")]

@@ -15,11 +15,36 @@ use pyo3::exceptions::{PyException, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-create_exception!(_native, MyostimError, PyException, "Base class of myostim's errors.");
-create_exception!(_native, ModelError, MyostimError, "An invalid model (file or parameter).");
-create_exception!(_native, PatternError, MyostimError, "An invalid stimulation pattern.");
-create_exception!(_native, SimulationError, MyostimError, "A simulation that could not run or diverged.");
-create_exception!(_native, FileError, MyostimError, "A file that could not be read or written.");
+create_exception!(
+    _native,
+    MyostimError,
+    PyException,
+    "Base class of myostim's errors."
+);
+create_exception!(
+    _native,
+    ModelError,
+    MyostimError,
+    "An invalid model (file or parameter)."
+);
+create_exception!(
+    _native,
+    PatternError,
+    MyostimError,
+    "An invalid stimulation pattern."
+);
+create_exception!(
+    _native,
+    SimulationError,
+    MyostimError,
+    "A simulation that could not run or diverged."
+);
+create_exception!(
+    _native,
+    FileError,
+    MyostimError,
+    "A file that could not be read or written."
+);
 
 fn to_py(e: Error) -> PyErr {
     let msg = e.to_string();
@@ -91,6 +116,8 @@ impl KneeModel {
 
     /// Simulates `duration_s` seconds under `pattern`; returns a dict of numpy arrays
     /// keyed by unit-carrying column names (as the CLI's CSV).
+    // The arguments are the Python signature's keywords.
+    #[allow(clippy::too_many_arguments)]
     #[pyo3(signature = (pattern, duration_s, *, step_us=1000, output_every=1, initial_angle_deg=None, precision="f64"))]
     fn simulate<'py>(
         &self,
@@ -238,7 +265,11 @@ impl Pattern {
     /// The stimulated muscles, in channel order.
     #[getter]
     fn muscles(&self) -> Vec<String> {
-        self.inner.channels.iter().map(|c| c.muscle.clone()).collect()
+        self.inner
+            .channels
+            .iter()
+            .map(|c| c.muscle.clone())
+            .collect()
     }
 
     /// One channel's samples as a dict of numpy arrays.
@@ -289,7 +320,10 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("PatternError", py.get_type::<PatternError>())?;
     m.add("SimulationError", py.get_type::<SimulationError>())?;
     m.add("FileError", py.get_type::<FileError>())?;
-    m.add("PULSE_WIDTH_CEILING_US", myostim_core::units::PULSE_WIDTH_CEILING_US)?;
+    m.add(
+        "PULSE_WIDTH_CEILING_US",
+        myostim_core::units::PULSE_WIDTH_CEILING_US,
+    )?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -58,8 +58,22 @@ impl<T: Real> JointParams<T> {
         let g = "joint";
         check_range(g, "inertia_kg_m2", self.inertia, 0.0, true, 10.0)?;
         check_range(g, "damping_N_m_s_per_rad", self.damping, 0.0, false, 100.0)?;
-        check_range(g, "static_torque_N_m", self.static_torque, 0.0, false, 1000.0)?;
-        check_range(g, "rest_angle_rad", self.rest_angle, 0.0, false, core::f64::consts::PI)?;
+        check_range(
+            g,
+            "static_torque_N_m",
+            self.static_torque,
+            0.0,
+            false,
+            1000.0,
+        )?;
+        check_range(
+            g,
+            "rest_angle_rad",
+            self.rest_angle,
+            0.0,
+            false,
+            core::f64::consts::PI,
+        )?;
         Ok(())
     }
 }
@@ -449,7 +463,11 @@ impl<'a, T: Real> MuscleDriver<'a, T> {
     fn drive(&self, p: &MuscleParams<T>, t0: Micros, local: T) -> Drive<T> {
         let pi = p.pi_c(self.since(t0, local));
         Drive {
-            alpha: if pi > T::zero() { self.alpha } else { T::zero() },
+            alpha: if pi > T::zero() {
+                self.alpha
+            } else {
+                T::zero()
+            },
             pi_c: pi,
         }
     }

@@ -172,7 +172,14 @@ impl<T: Real> MuscleParams<T> {
         check_range(g, "max_stiffness_N_per_m", self.k_cm, 0.0, false, 1.0e7)?;
         check_range(g, "force_length_shape_b", self.b, 0.0, true, 10.0)?;
         check_range(g, "ce_rest_length_m", self.l_c0, 0.0, true, 1.0)?;
-        check_range(g, "mtu_rest_length_m", self.l0, self.l_c0.to_f64(), true, 2.0)?;
+        check_range(
+            g,
+            "mtu_rest_length_m",
+            self.l0,
+            self.l_c0.to_f64(),
+            true,
+            2.0,
+        )?;
         check_range(g, "series_stiffness_N_per_m", self.k_s, 0.0, true, 1.0e8)?;
         check_range(g, "length_at_extension_m", self.l_ext, 0.0, true, 2.0)?;
         check_range(g, "moment_arm_m", self.moment_arm, 0.0, true, 0.2)?;
@@ -288,8 +295,14 @@ pub fn derivatives<T: Real>(
     l_dot: T,
 ) -> Derivatives<T> {
     let u = drive.pi_c * p.u_c + (T::one() - drive.pi_c) * p.u_r;
-    let flc = force_length(s.eps_c, p.b);
-    let act = drive.alpha * flc * drive.pi_c * p.u_c;
+    // Flc only matters while the muscle is driven; skipping its exp() when α·Πc = 0
+    // (between trains, and for an idle muscle) changes no result.
+    let drive_level = drive.alpha * drive.pi_c;
+    let act = if drive_level > T::zero() {
+        drive_level * force_length(s.eps_c, p.b) * p.u_c
+    } else {
+        T::zero()
+    };
     let drive_f = act * p.f_cm;
     let drive_k = act * p.k_cm;
     // N = ks·L0·ε̇ + Fc·u − α·Fcm·Flc·Πc·Uc, with L0·ε̇ = L̇.
@@ -303,7 +316,11 @@ pub fn derivatives<T: Real>(
     };
     let den = p.l_c0 * (p.k_s + s.k_c) - sv * s.f_c;
     let floor = T::from_f64(DENOMINATOR_FLOOR) * p.k_s * p.l_c0;
-    let (den, guarded) = if den < floor { (floor, true) } else { (den, false) };
+    let (den, guarded) = if den < floor {
+        (floor, true)
+    } else {
+        (den, false)
+    };
     let eps_c_dot = num / den;
     let decay = u + eps_c_dot.abs();
     Derivatives {
@@ -367,7 +384,15 @@ mod tests {
     fn relaxed_unstimulated_muscle_follows_the_mtu_without_force() {
         let p = params();
         let s = MuscleState::relaxed(&p, p.l0 + 0.01);
-        let d = derivatives(&p, &s, Drive { alpha: 0.0, pi_c: 0.0 }, 0.05);
+        let d = derivatives(
+            &p,
+            &s,
+            Drive {
+                alpha: 0.0,
+                pi_c: 0.0,
+            },
+            0.05,
+        );
         // No force, no stiffness: the CE takes all the MTU's motion.
         assert_eq!(d.f_c, 0.0);
         assert_eq!(d.k_c, 0.0);
@@ -378,8 +403,20 @@ mod tests {
     #[test]
     fn isometric_activation_builds_force_and_series_balance_holds() {
         let p = params();
-        let s = MuscleState { k_c: 1000.0, f_c: 50.0, eps_c: 0.0 };
-        let d = derivatives(&p, &s, Drive { alpha: 0.8, pi_c: 1.0 }, 0.0);
+        let s = MuscleState {
+            k_c: 1000.0,
+            f_c: 50.0,
+            eps_c: 0.0,
+        };
+        let d = derivatives(
+            &p,
+            &s,
+            Drive {
+                alpha: 0.8,
+                pi_c: 1.0,
+            },
+            0.0,
+        );
         assert!(d.f_c > 0.0 && d.k_c > 0.0);
         // Isometric MTU: Ḟc = −ks·Lc0·ε̇c (the series element's law).
         assert!((d.f_c + p.k_s * p.l_c0 * d.eps_c).abs() < 1e-9 * p.k_s);
@@ -389,8 +426,20 @@ mod tests {
     fn denominator_guard_engages_instead_of_dividing_by_zero() {
         let mut p = params();
         p.k_s = 100.0; // soft series element: ks·Lc0 ≈ 9 N
-        let s = MuscleState { k_c: 0.0, f_c: p.k_s * p.l_c0, eps_c: 0.0 }; // D = 0 when lengthening
-        let d = derivatives(&p, &s, Drive { alpha: 0.0, pi_c: 0.0 }, 1.0);
+        let s = MuscleState {
+            k_c: 0.0,
+            f_c: p.k_s * p.l_c0,
+            eps_c: 0.0,
+        }; // D = 0 when lengthening
+        let d = derivatives(
+            &p,
+            &s,
+            Drive {
+                alpha: 0.0,
+                pi_c: 0.0,
+            },
+            1.0,
+        );
         assert!(d.guarded);
         assert!(d.eps_c.is_finite() && d.f_c.is_finite());
     }
@@ -404,10 +453,16 @@ mod tests {
         assert_eq!(e.value, -5.0);
         p = params();
         p.b = f64::NAN;
-        assert_eq!(p.validate("hamstrings").unwrap_err().field, "force_length_shape_b");
+        assert_eq!(
+            p.validate("hamstrings").unwrap_err().field,
+            "force_length_shape_b"
+        );
         p = params();
         p.l0 = p.l_c0 * 0.5;
-        assert_eq!(p.validate("quadriceps").unwrap_err().field, "mtu_rest_length_m");
+        assert_eq!(
+            p.validate("quadriceps").unwrap_err().field,
+            "mtu_rest_length_m"
+        );
         assert!(params().validate("quadriceps").is_ok());
     }
 }

@@ -396,7 +396,10 @@ mod tests {
         let bad = [s(0, 100.0, 30.0, 20.0), s(1000, 421.0, 30.0, 20.0)];
         let good = [s(0, 420.0, 30.0, 20.0)];
         let chans = [Channel { samples: &good }, Channel { samples: &bad }];
-        let p = Pattern { channels: &chans, end: Micros(5_000) };
+        let p = Pattern {
+            channels: &chans,
+            end: Micros(5_000),
+        };
         assert_eq!(
             p.validate(),
             Err(PatternError::PulseWidthAboveCeiling {
@@ -407,28 +410,67 @@ mod tests {
             })
         );
         let unordered = [s(0, 100.0, 30.0, 20.0), s(0, 100.0, 30.0, 20.0)];
-        let chans = [Channel { samples: &unordered }];
-        let p = Pattern { channels: &chans, end: Micros(5_000) };
-        assert!(matches!(p.validate(), Err(PatternError::NotIncreasing { channel: 0, sample: 1, .. })));
+        let chans = [Channel {
+            samples: &unordered,
+        }];
+        let p = Pattern {
+            channels: &chans,
+            end: Micros(5_000),
+        };
+        assert!(matches!(
+            p.validate(),
+            Err(PatternError::NotIncreasing {
+                channel: 0,
+                sample: 1,
+                ..
+            })
+        ));
         let late = [s(10, 100.0, 30.0, 20.0)];
         let chans = [Channel { samples: &late }];
-        let p = Pattern { channels: &chans, end: Micros(5_000) };
-        assert!(matches!(p.validate(), Err(PatternError::FirstSampleNotAtZero { .. })));
+        let p = Pattern {
+            channels: &chans,
+            end: Micros(5_000),
+        };
+        assert!(matches!(
+            p.validate(),
+            Err(PatternError::FirstSampleNotAtZero { .. })
+        ));
         let chans = [Channel { samples: &good }];
-        let p = Pattern { channels: &chans, end: Micros(5_000) };
+        let p = Pattern {
+            channels: &chans,
+            end: Micros(5_000),
+        };
         assert_eq!(p.validate(), Ok(()));
         let hot = [s(0, 100.0, 131.0, 20.0)];
         let chans = [Channel { samples: &hot }];
-        let p = Pattern { channels: &chans, end: Micros(5_000) };
-        assert!(matches!(p.validate(), Err(PatternError::CurrentAboveDeviceMax { .. })));
+        let p = Pattern {
+            channels: &chans,
+            end: Micros(5_000),
+        };
+        assert!(matches!(
+            p.validate(),
+            Err(PatternError::CurrentAboveDeviceMax { .. })
+        ));
     }
 
     #[test]
     fn sample_at_finds_the_sample_in_force() {
         let samples = [s(0, 100.0, 30.0, 20.0), s(1000, 200.0, 30.0, 20.0)];
         let ch = Channel { samples: &samples };
-        assert_eq!(ch.sample_at(Micros(999), Micros(2000)).unwrap().pulse_width.us(), 100.0);
-        assert_eq!(ch.sample_at(Micros(1000), Micros(2000)).unwrap().pulse_width.us(), 200.0);
+        assert_eq!(
+            ch.sample_at(Micros(999), Micros(2000))
+                .unwrap()
+                .pulse_width
+                .us(),
+            100.0
+        );
+        assert_eq!(
+            ch.sample_at(Micros(1000), Micros(2000))
+                .unwrap()
+                .pulse_width
+                .us(),
+            200.0
+        );
         assert!(ch.sample_at(Micros(2000), Micros(2000)).is_none());
     }
 }

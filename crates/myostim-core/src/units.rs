@@ -128,6 +128,12 @@ impl Micros {
         T::from_f64(self.0 as f64 * 1.0e-6)
     }
 
+    /// The time in seconds as the `f64` nearest to the exact decimal value.
+    #[inline]
+    pub fn as_seconds_f64(self) -> f64 {
+        self.0 as f64 / 1.0e6
+    }
+
     /// The nearest whole µs to a time in seconds; `None` for a negative, non-finite or
     /// too large (> 2^53 µs) time.
     #[inline]
@@ -167,7 +173,10 @@ mod tests {
     fn period_is_whole_microseconds() {
         assert_eq!(Frequency::new(20.0).unwrap().period_us(), Some(50_000));
         assert_eq!(Frequency::new(33.0).unwrap().period_us(), Some(30_303));
-        assert_eq!(Frequency::<f32>::new(40.0).unwrap().period_us(), Some(25_000));
+        assert_eq!(
+            Frequency::<f32>::new(40.0).unwrap().period_us(),
+            Some(25_000)
+        );
         assert_eq!(Frequency::new(0.0).unwrap().period_us(), None);
     }
 

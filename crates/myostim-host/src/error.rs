@@ -13,14 +13,14 @@ pub type Result<T, E = Error> = std::result::Result<T, E>;
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
     /// A file could not be read or written.
-    #[error("{action} {}: {source}", path.display())]
+    #[error("{action} {}: {error}", path.display())]
     Io {
         /// "cannot read", "cannot write", …
         action: &'static str,
         /// The file.
         path: PathBuf,
-        /// The OS error.
-        source: std::io::Error,
+        /// The OS error (part of this message, not a separate cause).
+        error: std::io::Error,
     },
     /// A model file is not valid TOML of the expected form (unknown or missing keys,
     /// wrong types); the message carries the line and the key.
@@ -32,12 +32,12 @@ pub enum Error {
         message: String,
     },
     /// A model parameter is outside its range.
-    #[error("model file{}: {source}", fmt_origin(.origin))]
+    #[error("model file{}: {error}", fmt_origin(.origin))]
     ModelValue {
         /// Where the text came from (a path), if known.
         origin: Option<String>,
         /// Which parameter, its value and range.
-        source: ParamError,
+        error: ParamError,
     },
     /// A pattern file is not valid JSON of the expected form.
     #[error("pattern file{}: {message}", fmt_origin(.origin))]
@@ -56,14 +56,14 @@ pub enum Error {
         message: String,
     },
     /// A pattern failed the core's validation.
-    #[error("pattern{}: channel '{channel}': {source}", fmt_origin(.origin))]
+    #[error("pattern{}: {}", fmt_origin(.origin), named_channel(.error, .channel))]
     PatternCore {
         /// Where the pattern came from (a path), if known.
         origin: Option<String>,
         /// The channel's name.
         channel: String,
         /// The core's finding (its channel index is the pattern's channel order).
-        source: PatternError,
+        error: PatternError,
     },
     /// A simulation setting is invalid.
     #[error("simulation: {0}")]
@@ -71,6 +71,21 @@ pub enum Error {
     /// The simulation refused to start or stopped.
     #[error("simulation: {0}")]
     Simulation(SimError),
+}
+
+/// The core's message with its channel index replaced by the channel's name.
+fn named_channel(e: &PatternError, name: &str) -> String {
+    let text = e.to_string();
+    match text.split_once(": ") {
+        Some((head, rest)) if head.starts_with("channel ") => {
+            let tail = head
+                .split_once(", ")
+                .map(|(_, t)| format!(", {t}"))
+                .unwrap_or_default();
+            format!("channel '{name}'{tail}: {rest}")
+        }
+        _ => text,
+    }
 }
 
 fn fmt_origin(o: &Option<String>) -> String {
@@ -85,17 +100,31 @@ impl Error {
     pub fn with_origin(self, path: &std::path::Path) -> Self {
         let p = Some(path.display().to_string());
         match self {
-            Error::ModelSyntax { origin: None, message } => Error::ModelSyntax { origin: p, message },
-            Error::ModelValue { origin: None, source } => Error::ModelValue { origin: p, source },
-            Error::PatternSyntax { origin: None, message } => {
-                Error::PatternSyntax { origin: p, message }
-            }
-            Error::PatternValue { origin: None, message } => {
-                Error::PatternValue { origin: p, message }
-            }
-            Error::PatternCore { origin: None, channel, source } => {
-                Error::PatternCore { origin: p, channel, source }
-            }
+            Error::ModelSyntax {
+                origin: None,
+                message,
+            } => Error::ModelSyntax { origin: p, message },
+            Error::ModelValue {
+                origin: None,
+                error,
+            } => Error::ModelValue { origin: p, error },
+            Error::PatternSyntax {
+                origin: None,
+                message,
+            } => Error::PatternSyntax { origin: p, message },
+            Error::PatternValue {
+                origin: None,
+                message,
+            } => Error::PatternValue { origin: p, message },
+            Error::PatternCore {
+                origin: None,
+                channel,
+                error,
+            } => Error::PatternCore {
+                origin: p,
+                channel,
+                error,
+            },
             other => other,
         }
     }

@@ -8,10 +8,10 @@ use crate::{Error, Result};
 
 /// Reads a whole UTF-8 text file.
 pub fn read_text(path: &Path) -> Result<String> {
-    fs::read_to_string(path).map_err(|source| Error::Io {
+    fs::read_to_string(path).map_err(|error| Error::Io {
         action: "cannot read",
         path: path.to_path_buf(),
-        source,
+        error,
     })
 }
 
@@ -30,12 +30,15 @@ fn temp_path(path: &Path) -> PathBuf {
 /// Writes `path` atomically: the content goes to a temporary file beside it, which is
 /// flushed and then renamed over `path`. On any failure the temporary file is removed
 /// and `path` is left as it was (absent or with its old content).
-pub fn write_atomic(path: &Path, write: impl FnOnce(&mut dyn Write) -> std::io::Result<()>) -> Result<()> {
+pub fn write_atomic(
+    path: &Path,
+    write: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
+) -> Result<()> {
     let tmp = temp_path(path);
-    let fail = |source| Error::Io {
+    let fail = |error| Error::Io {
         action: "cannot write",
         path: path.to_path_buf(),
-        source,
+        error,
     };
     let result = (|| -> std::io::Result<()> {
         let file = fs::File::create(&tmp)?;
@@ -67,7 +70,11 @@ mod tests {
         });
         assert!(r.is_err());
         assert!(!out.exists());
-        assert_eq!(fs::read_dir(&dir).unwrap().count(), 0, "temporary file left behind");
+        assert_eq!(
+            fs::read_dir(&dir).unwrap().count(),
+            0,
+            "temporary file left behind"
+        );
         write_atomic(&out, |w| w.write_all(b"whole")).unwrap();
         assert_eq!(fs::read_to_string(&out).unwrap(), "whole");
         fs::remove_dir_all(&dir).unwrap();

@@ -93,7 +93,7 @@ impl MuscleFile {
     fn to_params(&self, group: &'static str) -> Result<MuscleParams<f64>> {
         let pw_max = PulseWidth::new(self.pulse_width_max_us).map_err(|_| Error::ModelValue {
             origin: None,
-            source: myostim_core::muscle::ParamError {
+            error: myostim_core::muscle::ParamError {
                 group,
                 field: "pulse_width_max_us",
                 value: self.pulse_width_max_us,
@@ -162,9 +162,9 @@ pub fn from_toml(text: &str) -> Result<KneeParams<f64>> {
         quadriceps: file.quadriceps.to_params("quadriceps")?,
         hamstrings: file.hamstrings.to_params("hamstrings")?,
     };
-    params.validate().map_err(|source| Error::ModelValue {
+    params.validate().map_err(|error| Error::ModelValue {
         origin: None,
-        source,
+        error,
     })?;
     Ok(params)
 }
@@ -209,16 +209,27 @@ mod tests {
     #[test]
     fn nan_and_negative_values_are_refused_with_field_value_and_range() {
         let base = to_toml(&KneeParams::default());
-        let nan = base.replacen("max_isometric_force_N = 330.0", "max_isometric_force_N = nan", 1);
+        let nan = base.replacen(
+            "max_isometric_force_N = 330.0",
+            "max_isometric_force_N = nan",
+            1,
+        );
         let e = from_toml(&nan).unwrap_err().to_string();
         assert!(e.contains("quadriceps.max_isometric_force_N = NaN"), "{e}");
         assert!(e.contains("(0, 10000]"), "{e}");
         let neg = base.replace("moment_arm_m = 0.03\n", "moment_arm_m = -0.03\n");
         let e = from_toml(&neg).unwrap_err().to_string();
         assert!(e.contains("hamstrings.moment_arm_m = -0.03"), "{e}");
-        let pw = base.replacen("pulse_width_max_us = 420.0", "pulse_width_max_us = 500.0", 1);
+        let pw = base.replacen(
+            "pulse_width_max_us = 420.0",
+            "pulse_width_max_us = 500.0",
+            1,
+        );
         let e = from_toml(&pw).unwrap_err().to_string();
-        assert!(e.contains("pulse_width_max_us = 500") && e.contains("420]"), "{e}");
+        assert!(
+            e.contains("pulse_width_max_us = 500") && e.contains("420]"),
+            "{e}"
+        );
     }
 }
 
@@ -287,10 +298,16 @@ mod param_tests {
     #[test]
     fn get_and_set_by_name() {
         let p = KneeParams::default();
-        assert_eq!(get_param(&p, "quadriceps.max_isometric_force_N").unwrap(), 330.0);
+        assert_eq!(
+            get_param(&p, "quadriceps.max_isometric_force_N").unwrap(),
+            330.0
+        );
         let q = with_param(&p, "hamstrings.moment_arm_m", 0.035).unwrap();
         assert_eq!(q.hamstrings.moment_arm, 0.035);
-        assert!(with_param(&p, "joint.inertia_kg_m2", -1.0).unwrap_err().to_string().contains("joint.inertia_kg_m2 = -1"));
+        assert!(with_param(&p, "joint.inertia_kg_m2", -1.0)
+            .unwrap_err()
+            .to_string()
+            .contains("joint.inertia_kg_m2 = -1"));
         assert!(get_param(&p, "joint.mass").is_err());
         assert_eq!(param_names().len(), 4 + 2 * 16);
     }

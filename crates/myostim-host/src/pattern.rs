@@ -133,10 +133,7 @@ impl StimPattern {
         let mut out: Vec<ChannelData> = Vec::with_capacity(channels.len());
         for c in channels {
             if out.iter().any(|o| o.muscle == c.muscle) {
-                return Err(value_error(format!(
-                    "channel '{}' appears twice",
-                    c.muscle
-                )));
+                return Err(value_error(format!("channel '{}' appears twice", c.muscle)));
             }
             let n = c.t_s.len();
             if n == 0 {
@@ -195,8 +192,8 @@ impl StimPattern {
             end: self.end,
         }
         .validate()
-        .map_err(|source| {
-            let idx = channel_index(&source).unwrap_or(0);
+        .map_err(|error| {
+            let idx = channel_index(&error).unwrap_or(0);
             Error::PatternCore {
                 origin: None,
                 channel: self
@@ -204,7 +201,7 @@ impl StimPattern {
                     .get(idx)
                     .map(|c| c.muscle.clone())
                     .unwrap_or_default(),
-                source,
+                error,
             }
         })
     }
@@ -233,8 +230,7 @@ impl StimPattern {
                         // Validated values stay finite and ≥ 0 when rounded to T.
                         pulse_width: PulseWidth::new(conv(s.pulse_width.us()))
                             .unwrap_or(PulseWidth::zero()),
-                        amplitude: Current::new(conv(s.amplitude.ma()))
-                            .unwrap_or(Current::zero()),
+                        amplitude: Current::new(conv(s.amplitude.ma())).unwrap_or(Current::zero()),
                         frequency: Frequency::new(conv(s.frequency.hz()))
                             .unwrap_or(Frequency::zero()),
                     })
@@ -250,7 +246,7 @@ impl StimPattern {
 
     /// The duration (s).
     pub fn duration_s(&self) -> f64 {
-        self.end.0 as f64 * 1e-6
+        self.end.as_seconds_f64()
     }
 
     /// The arrays of every channel (the inverse of [`StimPattern::from_arrays`]).
@@ -259,7 +255,7 @@ impl StimPattern {
             .iter()
             .map(|c| ChannelArrays {
                 muscle: c.muscle.clone(),
-                t_s: c.samples.iter().map(|s| s.start.0 as f64 * 1e-6).collect(),
+                t_s: c.samples.iter().map(|s| s.start.as_seconds_f64()).collect(),
                 pulse_width_us: c.samples.iter().map(|s| s.pulse_width.us()).collect(),
                 amplitude_ma: c.samples.iter().map(|s| s.amplitude.ma()).collect(),
                 frequency_hz: c.samples.iter().map(|s| s.frequency.hz()).collect(),
@@ -372,7 +368,10 @@ mod tests {
     fn above_ceiling_is_named() {
         let bad = ramp().replace("[100, 200, 0]", "[100, 421, 0]");
         let e = StimPattern::from_json(&bad).unwrap_err().to_string();
-        assert!(e.contains("'quadriceps'") && e.contains("sample 1") && e.contains("421"), "{e}");
+        assert!(
+            e.contains("'quadriceps'") && e.contains("sample 1") && e.contains("421"),
+            "{e}"
+        );
         assert!(e.contains("420"), "{e}");
     }
 
@@ -380,7 +379,10 @@ mod tests {
     fn negative_and_wrong_lengths_and_unknown_keys_are_named() {
         let neg = ramp().replace("[100, 200, 0]", "[100, -2, 0]");
         let e = StimPattern::from_json(&neg).unwrap_err().to_string();
-        assert!(e.contains("sample 1") && e.contains("pulse_width_us = -2") && e.contains("negative"), "{e}");
+        assert!(
+            e.contains("sample 1") && e.contains("pulse_width_us = -2") && e.contains("negative"),
+            "{e}"
+        );
         let len = ramp().replace("[100, 200, 0]", "[100, 200]");
         let e = StimPattern::from_json(&len).unwrap_err().to_string();
         assert!(e.contains("pulse_width_us has 2 values"), "{e}");
@@ -388,7 +390,10 @@ mod tests {
         let e = StimPattern::from_json(&unk).unwrap_err().to_string();
         assert!(e.contains("colour"), "{e}");
         let ver = ramp().replace("\"version\": 1", "\"version\": 7");
-        assert!(StimPattern::from_json(&ver).unwrap_err().to_string().contains("version = 7"));
+        assert!(StimPattern::from_json(&ver)
+            .unwrap_err()
+            .to_string()
+            .contains("version = 7"));
         let order = ramp().replace("[0, 0.25, 0.5]", "[0, 0.5, 0.25]");
         let e = StimPattern::from_json(&order).unwrap_err().to_string();
         assert!(e.contains("sample 2") && e.contains("not after"), "{e}");

@@ -81,9 +81,10 @@ impl MuscleSeries {
 
 impl Trajectory {
     fn push<T: Real>(&mut self, o: &KneeOutput<T>) {
-        self.t_s.push(o.t.0 as f64 * 1e-6);
+        self.t_s.push(o.t.as_seconds_f64());
         self.knee_flexion_deg.push(o.theta.to_f64().to_degrees());
-        self.knee_velocity_deg_s.push(o.theta_dot.to_f64().to_degrees());
+        self.knee_velocity_deg_s
+            .push(o.theta_dot.to_f64().to_degrees());
         self.quadriceps.push(&o.quadriceps);
         self.hamstrings.push(&o.hamstrings);
     }
@@ -95,7 +96,10 @@ impl Trajectory {
             ("knee_flexion_deg".into(), &self.knee_flexion_deg),
             ("knee_velocity_deg_s".into(), &self.knee_velocity_deg_s),
         ];
-        for (name, m) in [("quadriceps", &self.quadriceps), ("hamstrings", &self.hamstrings)] {
+        for (name, m) in [
+            ("quadriceps", &self.quadriceps),
+            ("hamstrings", &self.hamstrings),
+        ] {
             cols.push((format!("{name}_force_N"), &m.force_n));
             cols.push((format!("{name}_recruitment"), &m.recruitment));
             cols.push((format!("{name}_torque_N_m"), &m.torque_n_m));
@@ -166,7 +170,11 @@ impl Trajectory {
     pub fn angle_at(&self, t_s: f64) -> Option<f64> {
         let i = self.t_s.partition_point(|&t| t < t_s);
         if i == 0 {
-            return self.knee_flexion_deg.first().copied().filter(|_| self.t_s[0] == t_s);
+            return self
+                .knee_flexion_deg
+                .first()
+                .copied()
+                .filter(|_| self.t_s[0] == t_s);
         }
         let (t0, t1) = (self.t_s[i - 1], *self.t_s.get(i)?);
         let (a0, a1) = (self.knee_flexion_deg[i - 1], self.knee_flexion_deg[i]);
@@ -305,38 +313,66 @@ pub fn simulate_knee(
     simulate_knee_in::<f64>(params, pattern, duration_s, options)
 }
 
-/// A pattern of one channel: a train at `frequency_hz` whose pulse width ramps in
-/// `ramp_samples` equal steps up to `pulse_width_us` over `ramp_s`, holds until
-/// `stop_s`, then stops; the pattern lasts `duration_s`. (The demo's and tests' input.)
-pub fn ramp_pattern(
-    muscle: &str,
-    pulse_width_us: f64,
-    amplitude_ma: f64,
-    frequency_hz: f64,
-    ramp_s: f64,
-    ramp_samples: usize,
-    stop_s: f64,
-    duration_s: f64,
-) -> Result<StimPattern> {
-    let n = ramp_samples.max(1);
-    let mut t_s = Vec::with_capacity(n + 1);
-    let mut pw = Vec::with_capacity(n + 1);
-    for i in 0..n {
-        t_s.push(ramp_s * i as f64 / n as f64);
-        pw.push(pulse_width_us * (i + 1) as f64 / n as f64);
+/// A one-channel train whose pulse width ramps up in equal steps, holds, and stops: the
+/// demo's and the tests' input.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Ramp {
+    /// The stimulated muscle.
+    pub muscle: String,
+    /// The pulse width reached at the end of the ramp (µs).
+    pub pulse_width_us: f64,
+    /// Amplitude (mA).
+    pub amplitude_ma: f64,
+    /// Frequency (Hz).
+    pub frequency_hz: f64,
+    /// Duration of the ramp (s).
+    pub ramp_s: f64,
+    /// Number of equal steps of the ramp (the first is already at width/steps).
+    pub ramp_steps: usize,
+    /// When the train stops (s).
+    pub stop_s: f64,
+    /// The pattern's duration (s).
+    pub duration_s: f64,
+}
+
+impl Ramp {
+    /// The demo's train: 20 Hz quadriceps stimulation at 40 mA whose pulse width ramps
+    /// in ten 0.1 s steps to 420 µs, holds until 3 s, then stops; 5 s in all.
+    pub fn demo() -> Self {
+        Ramp {
+            muscle: "quadriceps".into(),
+            pulse_width_us: 420.0,
+            amplitude_ma: 40.0,
+            frequency_hz: 20.0,
+            ramp_s: 1.0,
+            ramp_steps: 10,
+            stop_s: 3.0,
+            duration_s: 5.0,
+        }
     }
-    if stop_s < duration_s {
-        t_s.push(stop_s);
-        pw.push(0.0);
+
+    /// The pattern (validated).
+    pub fn to_pattern(&self) -> Result<StimPattern> {
+        let n = self.ramp_steps.max(1);
+        let mut t_s = Vec::with_capacity(n + 1);
+        let mut pw = Vec::with_capacity(n + 1);
+        for i in 0..n {
+            t_s.push(self.ramp_s * i as f64 / n as f64);
+            pw.push(self.pulse_width_us * (i + 1) as f64 / n as f64);
+        }
+        if self.stop_s < self.duration_s {
+            t_s.push(self.stop_s);
+            pw.push(0.0);
+        }
+        StimPattern::from_arrays(
+            self.duration_s,
+            vec![crate::pattern::ChannelArrays {
+                muscle: self.muscle.clone(),
+                t_s,
+                pulse_width_us: pw,
+                amplitude_ma: vec![self.amplitude_ma],
+                frequency_hz: vec![self.frequency_hz],
+            }],
+        )
     }
-    StimPattern::from_arrays(
-        duration_s,
-        vec![crate::pattern::ChannelArrays {
-            muscle: muscle.into(),
-            t_s,
-            pulse_width_us: pw,
-            amplitude_ma: vec![amplitude_ma],
-            frequency_hz: vec![frequency_hz],
-        }],
-    )
 }

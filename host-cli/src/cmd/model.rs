@@ -1,6 +1,5 @@
 //! `myostim model show`.
 
-
 use anyhow::Result;
 use myostim_core::knee::KneeParams;
 
@@ -13,7 +12,9 @@ pub fn run(cmd: &ModelCommand) -> Result<()> {
                 ModelKind::Knee => myostim_host::model::to_toml(&KneeParams::default()),
             };
             match out {
-                Some(path) => myostim_host::io::write_atomic(path, |w| w.write_all(text.as_bytes()))?,
+                Some(path) => {
+                    myostim_host::io::write_atomic(path, |w| w.write_all(text.as_bytes()))?
+                }
                 None => print!("{text}"),
             }
             Ok(())

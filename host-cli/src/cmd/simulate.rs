@@ -14,7 +14,8 @@ pub fn run(args: &SimulateArgs, quiet: bool) -> Result<()> {
         output_every: args.output_every,
         initial_angle_deg: args.initial_angle_deg,
     };
-    let traj = simulate_knee(&model, &pattern, args.duration, &options)?;
+    let traj = simulate_knee(&model, &pattern, args.duration, &options)
+        .with_context(|| format!("pattern {}", args.pattern.display()))?;
     match args.format {
         Format::Csv => myostim_host::io::write_atomic(&args.out, |w| traj.write_csv(w))?,
         Format::Json => {

@@ -1,0 +1,76 @@
+# myostim: the two commands of the README's quick start, and their parts.
+#
+#   make demo   release build; simulates the default knee under a 20 Hz quadriceps train
+#               ramping to 420 µs; prints the final angle; writes out/demo_trajectory.csv
+#   make test   every test: formatting and lints, cargo test for the workspace, the core
+#               built (and linted) for the Cortex-M4F target, the Python wheel and pytest
+#
+# Each target installs what it needs (the rustup target and components, a Python venv
+# with maturin, numpy and pytest), so a fresh machine needs nothing else.
+
+SHELL := /bin/bash
+.SHELLFLAGS := -eu -o pipefail -c
+export PATH := $(HOME)/.cargo/bin:$(PATH)
+
+CARGO ?= cargo
+THUMB := thumbv7em-none-eabihf
+VENV := python/.venv
+PY := $(VENV)/bin/python
+WHEEL_DIR := target/wheels
+
+.PHONY: demo test setup-rust setup-python lint rust-test thumb wheel python-test bench clean
+
+demo: setup-rust
+	$(CARGO) build --release -p myostim-cli
+	mkdir -p out
+	./target/release/myostim model show knee --out out/knee_default.toml
+	./target/release/myostim simulate --model default \
+	    --pattern examples/patterns/quadriceps_ramp_20hz.json \
+	    --duration 5 --out out/demo_trajectory.csv
+
+test: setup-rust lint rust-test thumb python-test
+	@echo "make test: all passed"
+
+# The toolchain file names the channel, components and target; rustup installs what is
+# missing (a no-op when everything is there).
+setup-rust:
+	@command -v rustup >/dev/null || { echo "rustup is required (https://rustup.rs)"; exit 1; }
+	@rustup target list --installed | grep -qx $(THUMB) || rustup target add $(THUMB)
+	@for c in rustfmt clippy; do rustup component list --installed | grep -q "^$$c" || rustup component add $$c; done
+
+lint: setup-rust
+	$(CARGO) fmt --all -- --check
+	$(CARGO) clippy --workspace --all-targets -- -D warnings
+	$(CARGO) clippy -p myostim-core --target $(THUMB) -- -D warnings
+
+rust-test: setup-rust
+	$(CARGO) test --workspace
+
+# The core must build for the MCU: no_std, no allocator.
+thumb: setup-rust
+	$(CARGO) build -p myostim-core --target $(THUMB) --release
+
+$(VENV)/.stamp: python/requirements-dev.txt
+	@if ! python3 -m venv --help >/dev/null 2>&1; then \
+	    echo "installing python3-venv"; apt-get update -qq && apt-get install -y -qq python3-venv; fi
+	python3 -m venv $(VENV)
+	$(VENV)/bin/pip install -q --upgrade pip
+	$(VENV)/bin/pip install -q -r python/requirements-dev.txt
+	touch $@
+
+setup-python: $(VENV)/.stamp
+
+wheel: setup-rust setup-python
+	rm -f $(WHEEL_DIR)/myostim-*.whl
+	cd python && ../$(VENV)/bin/maturin build --release -o ../$(WHEEL_DIR)
+	$(VENV)/bin/pip install -q --force-reinstall --no-deps $(WHEEL_DIR)/myostim-*.whl
+
+python-test: wheel
+	cd python && ../$(PY) -m pytest -q
+
+bench: setup-rust
+	$(CARGO) bench -p myostim-benches
+
+clean:
+	$(CARGO) clean
+	rm -rf $(VENV) out
