@@ -55,8 +55,10 @@ def test_module_exports():
 
 
 def test_module_docstring_doctest_runs():
+    examples = myostim.__doc__.count(">>> ")
+    assert examples >= 4, "the module docstring lost its example"
     result = doctest.testmod(myostim, verbose=False, report=False)
-    assert result.attempted >= 4, "the module docstring lost its example"
+    assert result.attempted >= examples
     assert result.failed == 0
 
 
@@ -568,6 +570,8 @@ def test_hamstrings_flex_the_knee(hamstrings_run):
     a = hamstrings_run["knee_flexion_deg"]
     assert a.max() > 100.0
     assert a.min() >= 90.0 - 1e-9  # never extends
+    # Regression pin of this model's run (myostim 0.1.0; 0.05°).
+    assert a.max() == pytest.approx(122.31, abs=0.05)
     assert hamstrings_run["hamstrings_force_N"].max() > 10.0
     assert np.all(hamstrings_run["quadriceps_force_N"] == 0.0)
 

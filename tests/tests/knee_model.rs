@@ -158,3 +158,28 @@ fn shipped_demo_pattern_is_the_documented_ramp() {
     let shipped = StimPattern::load(std::path::Path::new(path)).unwrap();
     assert_eq!(shipped, Ramp::demo().to_pattern().unwrap());
 }
+
+#[test]
+fn docs_table_matches_the_default_model() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/knee-model.md");
+    let text = std::fs::read_to_string(path).unwrap();
+    let p = KneeParams::default();
+    let mut seen = 0;
+    for line in text.lines() {
+        let cells: Vec<&str> = line.split('|').map(str::trim).collect();
+        if cells.len() < 4 || !cells[1].contains('.') || cells[1].contains(' ') {
+            continue;
+        }
+        let value: f64 = cells[2]
+            .parse()
+            .unwrap_or_else(|_| panic!("bad value in {line}"));
+        let actual = myostim_host::model::get_param(&p, cells[1]).unwrap();
+        assert_eq!(value, actual, "docs/knee-model.md row {}", cells[1]);
+        seen += 1;
+    }
+    assert_eq!(
+        seen,
+        myostim_host::model::param_names().len(),
+        "every parameter has a row"
+    );
+}
