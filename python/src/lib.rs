@@ -13,7 +13,7 @@ use numpy::{AllowTypeChange, PyArray1, PyArrayLike1};
 use pyo3::create_exception;
 use pyo3::exceptions::{PyException, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyDict, PyMapping};
 
 create_exception!(
     _native,
@@ -86,7 +86,7 @@ impl KneeModel {
     /// A model from a TOML file.
     #[staticmethod]
     fn load(path: PathBuf) -> PyResult<Self> {
-        myostim_host::model::load(&path.to_string_lossy())
+        myostim_host::model::load_file(&path)
             .map(|params| KneeModel { params })
             .map_err(to_py)
     }
@@ -172,7 +172,7 @@ fn values(obj: &Bound<'_, PyAny>, what: &str, muscle: &str) -> PyResult<Vec<f64>
     }
     let arr: PyArrayLike1<'_, f64, AllowTypeChange> = obj.extract().map_err(|_| {
         PatternError::new_err(format!(
-            "channel '{muscle}': {what} must be a number or a 1-D array of numbers"
+            "pattern: channel '{muscle}': {what} must be a number or a 1-D array of numbers"
         ))
     })?;
     Ok(arr.as_array().to_vec())
@@ -192,29 +192,38 @@ impl Pattern {
     /// "amplitude_mA": …, "frequency_Hz": …}, …})`; each value a number (for every
     /// sample) or an array (one per sample).
     #[new]
-    fn new(duration_s: f64, channels: &Bound<'_, PyDict>) -> PyResult<Self> {
-        let mut arrays = Vec::with_capacity(channels.len());
-        for (name, spec) in channels.iter() {
+    fn new(duration_s: f64, channels: &Bound<'_, PyAny>) -> PyResult<Self> {
+        let channels = channels.cast::<PyMapping>().map_err(|_| {
+            PatternError::new_err("pattern: channels must be a mapping of muscle name to arrays")
+        })?;
+        let mut arrays = Vec::new();
+        for item in channels.items()?.iter() {
+            let (name, spec): (Bound<'_, PyAny>, Bound<'_, PyAny>) = item.extract()?;
             let muscle: String = name
                 .extract()
-                .map_err(|_| PatternError::new_err("channel names must be strings"))?;
-            let spec = spec.cast::<PyDict>().map_err(|_| {
-                PatternError::new_err(format!("channel '{muscle}': expected a dict of arrays"))
+                .map_err(|_| PatternError::new_err("pattern: channel names must be strings"))?;
+            let spec = spec.cast::<PyMapping>().map_err(|_| {
+                PatternError::new_err(format!(
+                    "pattern: channel '{muscle}': expected a mapping of field name to values"
+                ))
             })?;
             let keys = ["t_s", "pulse_width_us", "amplitude_mA", "frequency_Hz"];
-            for k in spec.keys() {
+            for k in spec.keys()?.iter() {
                 let k: String = k.extract()?;
                 if !keys.contains(&k.as_str()) {
                     return Err(PatternError::new_err(format!(
-                        "channel '{muscle}': unknown key '{k}' (expected {})",
+                        "pattern: channel '{muscle}': unknown key '{k}' (expected {})",
                         keys.join(", ")
                     )));
                 }
             }
             let get = |k: &str| -> PyResult<Vec<f64>> {
-                let v = spec.get_item(k)?.ok_or_else(|| {
-                    PatternError::new_err(format!("channel '{muscle}': missing '{k}'"))
-                })?;
+                if !spec.contains(k)? {
+                    return Err(PatternError::new_err(format!(
+                        "pattern: channel '{muscle}': missing '{k}'"
+                    )));
+                }
+                let v = spec.get_item(k)?;
                 values(&v, k, &muscle)
             };
             arrays.push(ChannelArrays {

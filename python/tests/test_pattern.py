@@ -125,28 +125,25 @@ def test_decimal_times_come_back_on_the_same_microsecond(ramp):
     np.testing.assert_array_equal(np.round(t * 1e6), np.round(np.array(RAMP_T_S) * 1e6))
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="StimPattern::to_arrays converts µs to s as `us as f64 * 1e-6`, so 0.1 s comes "
-    "back as 0.09999999999999999; `us as f64 / 1e6` would be exact",
-)
 def test_decimal_times_come_back_exactly(ramp):
+    # µs → s must divide by 1e6 (not multiply by 1e-6, which gives 0.09999999999999999).
     np.testing.assert_array_equal(ramp.channel("quadriceps")["t_s"], RAMP_T_S)
+    ts = np.round(np.arange(0.0, 3.0, 0.001), 3)
+    p = myostim.Pattern(3.0, {"quadriceps": {"t_s": ts, "pulse_width_us": 0.0,
+                                              "amplitude_mA": 0.0, "frequency_Hz": 0.0}})
+    np.testing.assert_array_equal(p.channel("quadriceps")["t_s"], ts)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="StimPattern::duration_s is `end as f64 * 1e-6`: 1.1 s comes back as "
-    "1.0999999999999999",
-)
 def test_decimal_duration_comes_back_exactly(channel):
-    assert myostim.Pattern(1.1, {"quadriceps": channel()}).duration_s == 1.1
+    for d in (1.1, 1.3, 2.7, 1.000001):
+        assert myostim.Pattern(d, {"quadriceps": channel()}).duration_s == d
 
 
 def test_duration_s(channel):
     for d in (1.5, 2.0, 5.0, 3.25):
         assert myostim.Pattern(d, {"quadriceps": channel()}).duration_s == d
-    assert myostim.Pattern(1.1, {"quadriceps": channel()}).duration_s == pytest.approx(1.1, abs=1e-12)
+    # Rounded to whole µs.
+    assert myostim.Pattern(1.0000004, {"quadriceps": channel(t_s=[0.0])}).duration_s == 1.0
 
 
 def test_equality(channel):
@@ -213,6 +210,12 @@ def test_json_form(channel):
     assert q["pulse_width_us"] == [1.0, 2.0]
     assert q["amplitude_mA"] == [30.0, 30.0]
     assert q["frequency_Hz"] == [20.0, 20.0]
+
+
+def test_json_writes_decimal_times_as_written(ramp):
+    doc = json.loads(ramp.to_json())
+    assert doc["channels"][0]["t_s"] == RAMP_T_S
+    assert "0.09999" not in ramp.to_json()
 
 
 def test_from_json_with_scalars_equals_the_arrays_form(ramp, ramp_path):
@@ -423,7 +426,7 @@ def test_values_that_are_not_numbers(channel, value):
 def test_bad_channel_names_and_specs(channel):
     with pytest.raises(myostim.PatternError, match="channel names must be strings"):
         myostim.Pattern(2.0, {1: channel()})
-    with pytest.raises(myostim.PatternError, match="'quadriceps': expected a dict"):
+    with pytest.raises(myostim.PatternError, match="'quadriceps': expected a mapping"):
         myostim.Pattern(2.0, {"quadriceps": [0.0, 1.0]})
 
 
@@ -452,3 +455,19 @@ def test_json_channel_appearing_twice():
             f'"channels": [{one}, {one}]}}')
     with pytest.raises(myostim.PatternError, match="'quadriceps' appears twice"):
         myostim.Pattern.from_json(text)
+
+
+def test_any_mapping_is_accepted(channel):
+    import types
+
+    spec = types.MappingProxyType(channel())
+    p = myostim.Pattern(2.0, types.MappingProxyType({"quadriceps": spec}))
+    assert p.muscles == ["quadriceps"]
+    with pytest.raises(myostim.PatternError, match="channels must be a mapping"):
+        myostim.Pattern(2.0, [("quadriceps", channel())])
+
+
+def test_load_takes_a_path_never_the_word_default(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(myostim.FileError, match="default"):
+        myostim.KneeModel.load("default")

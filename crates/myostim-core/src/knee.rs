@@ -564,7 +564,7 @@ impl<'a, T: Real> KneeSimulator<'a, T> {
         if !theta.is_finite() || !config.initial_velocity.is_finite() {
             return Err(SimError::BadInitialState);
         }
-        Ok(KneeSimulator {
+        let mut sim = KneeSimulator {
             params: *params,
             state: KneeState::relaxed(params, theta, config.initial_velocity),
             t: Micros(0),
@@ -573,7 +573,23 @@ impl<'a, T: Real> KneeSimulator<'a, T> {
             quadriceps: MuscleDriver::new(q, pattern.end),
             hamstrings: MuscleDriver::new(h, pattern.end),
             stats: SimStats::default(),
-        })
+        };
+        sim.apply_pulses_now();
+        Ok(sim)
+    }
+
+    /// Applies the pulses due exactly now, so that the output at a pulse instant shows
+    /// that pulse (Πc = 1, its recruitment).
+    fn apply_pulses_now(&mut self) {
+        let now = self.t;
+        if self.quadriceps.next.is_some_and(|p| p.t == now) {
+            self.quadriceps.apply_pulse(&self.params.quadriceps);
+            self.stats.pulses += 1;
+        }
+        if self.hamstrings.next.is_some_and(|p| p.t == now) {
+            self.hamstrings.apply_pulse(&self.params.hamstrings);
+            self.stats.pulses += 1;
+        }
     }
 
     /// The current time.
@@ -725,6 +741,9 @@ impl<'a, T: Real> KneeSimulator<'a, T> {
         }
         self.t = Micros(t0.0 + h_us);
         self.stats.steps += 1;
+        if self.t < self.end {
+            self.apply_pulses_now();
+        }
         // A slack series element carries no force (module docs of `muscle`).
         for m in [&mut self.state.quadriceps, &mut self.state.hamstrings] {
             if m.f_c < T::zero() {

@@ -295,8 +295,8 @@ pub fn derivatives<T: Real>(
     l_dot: T,
 ) -> Derivatives<T> {
     let u = drive.pi_c * p.u_c + (T::one() - drive.pi_c) * p.u_r;
-    // Flc only matters while the muscle is driven; skipping its exp() when α·Πc = 0
-    // (between trains, and for an idle muscle) changes no result.
+    // Flc only matters while the muscle is driven; its exp() is skipped when α·Πc = 0
+    // (between trains, and for an idle muscle). The product is formed as (α·Πc)·Flc·Uc.
     let drive_level = drive.alpha * drive.pi_c;
     let act = if drive_level > T::zero() {
         drive_level * force_length(s.eps_c, p.b) * p.u_c

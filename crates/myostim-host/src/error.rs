@@ -24,7 +24,7 @@ pub enum Error {
     },
     /// A model file is not valid TOML of the expected form (unknown or missing keys,
     /// wrong types); the message carries the line and the key.
-    #[error("model file{}: {message}", fmt_origin(.origin))]
+    #[error("model{}: {message}", fmt_origin(.origin))]
     ModelSyntax {
         /// Where the text came from (a path), if known.
         origin: Option<String>,
@@ -32,7 +32,7 @@ pub enum Error {
         message: String,
     },
     /// A model parameter is outside its range.
-    #[error("model file{}: {error}", fmt_origin(.origin))]
+    #[error("model{}: {error}", fmt_origin(.origin))]
     ModelValue {
         /// Where the text came from (a path), if known.
         origin: Option<String>,
@@ -40,7 +40,7 @@ pub enum Error {
         error: ParamError,
     },
     /// A pattern file is not valid JSON of the expected form.
-    #[error("pattern file{}: {message}", fmt_origin(.origin))]
+    #[error("pattern{}: {message}", fmt_origin(.origin))]
     PatternSyntax {
         /// Where the text came from (a path), if known.
         origin: Option<String>,

@@ -175,7 +175,11 @@ pub fn load(spec: &str) -> Result<KneeParams<f64>> {
     if spec == "default" {
         return Ok(KneeParams::default());
     }
-    let path = std::path::Path::new(spec);
+    load_file(std::path::Path::new(spec))
+}
+
+/// Loads a model from a TOML file.
+pub fn load_file(path: &std::path::Path) -> Result<KneeParams<f64>> {
     let text = crate::io::read_text(path)?;
     from_toml(&text).map_err(|e| e.with_origin(path))
 }
