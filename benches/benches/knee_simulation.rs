@@ -28,7 +28,7 @@ fn one_second<T: Real>(c: &mut Criterion, name: &str) {
     let params: KneeParams<T> = KneeParams::default();
     let q = samples::<T>(420.0);
     let h = samples::<T>(150.0);
-    let channels = [Channel { samples: &q }, Channel { samples: &h }];
+    let channels = [Channel::new(&q), Channel::new(&h)];
     let pattern = Pattern {
         channels: &channels,
         end: Micros(1_000_000),

@@ -6,6 +6,7 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 use myostim_core::knee::KneeParams;
+use myostim_core::pattern::TrainShape;
 use myostim_host::pattern::{ChannelArrays, StimPattern};
 use myostim_host::simulate::{simulate_knee_in, SimOptions, Trajectory};
 use myostim_host::Error;
@@ -207,7 +208,17 @@ impl Pattern {
                     "pattern: channel '{muscle}': expected a mapping of field name to values"
                 ))
             })?;
-            let keys = ["t_s", "pulse_width_us", "amplitude_mA", "frequency_Hz"];
+            let keys = [
+                "t_s",
+                "pulse_width_us",
+                "amplitude_mA",
+                "frequency_Hz",
+                "burst",
+                "burst_spacing_us",
+                "ramp_up_pulses",
+                "ramp_down_pulses",
+                "interphase_gap_us",
+            ];
             for k in spec.keys()?.iter() {
                 let k: String = k.extract()?;
                 if !keys.contains(&k.as_str()) {
@@ -226,7 +237,31 @@ impl Pattern {
                 let v = spec.get_item(k)?;
                 values(&v, k, &muscle)
             };
+            let shape_default = TrainShape::default();
+            let int = |k: &str, default: u32| -> PyResult<u32> {
+                if !spec.contains(k)? {
+                    return Ok(default);
+                }
+                spec.get_item(k)?.extract::<u32>().map_err(|_| {
+                    PatternError::new_err(format!(
+                        "pattern: channel '{muscle}': {k} must be a whole number ≥ 0"
+                    ))
+                })
+            };
+            let small = |k: &str, default: u8| -> PyResult<u8> {
+                u8::try_from(int(k, u32::from(default))?).map_err(|_| {
+                    PatternError::new_err(format!("pattern: channel '{muscle}': {k} is too large"))
+                })
+            };
+            let train = TrainShape {
+                burst: small("burst", shape_default.burst)?,
+                burst_spacing_us: int("burst_spacing_us", shape_default.burst_spacing_us)?,
+                ramp_up_pulses: small("ramp_up_pulses", shape_default.ramp_up_pulses)?,
+                ramp_down_pulses: small("ramp_down_pulses", shape_default.ramp_down_pulses)?,
+                interphase_gap_us: int("interphase_gap_us", shape_default.interphase_gap_us)?,
+            };
             arrays.push(ChannelArrays {
+                train,
                 t_s: get("t_s")?,
                 pulse_width_us: get("pulse_width_us")?,
                 amplitude_ma: get("amplitude_mA")?,

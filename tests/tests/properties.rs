@@ -46,7 +46,7 @@ fn check_run<T: Real>(
     // Trim to the common end: samples starting at or after it are dropped.
     let qs: Vec<_> = qs.into_iter().filter(|s| s.start < end).collect();
     let hs: Vec<_> = hs.into_iter().filter(|s| s.start < end).collect();
-    let channels = [Channel { samples: &qs }, Channel { samples: &hs }];
+    let channels = [Channel::new(&qs), Channel::new(&hs)];
     let pattern = Pattern {
         channels: &channels,
         end,
@@ -129,7 +129,7 @@ proptest! {
     #[test]
     fn pulse_timing_follows_the_samples(spec in prop::collection::vec(sample_strategy(), 1..8)) {
         let (samples, end) = build::<f64>(&spec);
-        let ch = Channel { samples: &samples };
+        let ch = Channel::new(&samples);
         let pulses: Vec<_> = ch.pulses(end).collect();
         for w in pulses.windows(2) {
             prop_assert!(w[1].t > w[0].t);
@@ -160,6 +160,7 @@ proptest! {
             pulse_width_us: samples.iter().map(|s| s.pulse_width.us()).collect(),
             amplitude_ma: samples.iter().map(|s| s.amplitude.ma()).collect(),
             frequency_hz: samples.iter().map(|s| s.frequency.hz()).collect(),
+            train: Default::default(),
         };
         let p = StimPattern::from_arrays(end.0 as f64 * 1e-6, vec![arrays]).unwrap();
         prop_assert_eq!(&p.channels[0].samples, &samples);
@@ -180,7 +181,7 @@ proptest! {
             }
         }
         let samples = build::<f64>(&[(2000, 420.0, 40.0, 20.0)]).0;
-        let ch = [Channel { samples: &samples }, Channel { samples: &samples }];
+        let ch = [Channel::new(&samples), Channel::new(&samples)];
         let pattern = Pattern { channels: &ch, end: Micros(2_000_000) };
         let inputs = MuscleInputs { quadriceps: Some(0), hamstrings: Some(1) };
         let mut finite = true;

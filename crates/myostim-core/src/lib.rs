@@ -17,6 +17,11 @@
 //! * [`muscle`]: the multi-scale (Huxley-based) muscle of Benoussaad et al. (MODELS.md M1).
 //! * [`knee`]: the seated knee joint moved by quadriceps and hamstrings, its default
 //!   parameter set and its deterministic fixed-step simulation.
+//! * [`stim`]: biphasic, charge-balanced pulses in integer units, and pulse commands.
+//! * [`safety`]: limits, the safety supervisor (SAFETY.md), the output-stage scheduler,
+//!   and the check of a pattern against limits.
+//! * [`stimulator`]: a pattern played through the scheduler and the supervisor.
+//! * [`device`]: the device form of a pattern (postcard, version byte, CRC-32).
 #![cfg_attr(not(test), no_std)]
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
@@ -32,10 +37,14 @@
     )
 )]
 
+pub mod device;
 pub mod knee;
 pub mod muscle;
 pub mod pattern;
 mod real;
+pub mod safety;
+pub mod stim;
+pub mod stimulator;
 pub mod units;
 
 pub use real::Real;

@@ -19,6 +19,13 @@
 //!   pulse, so a frequency change takes effect from the next pulse on.
 //! * A pulse that falls in an inactive sample is not emitted; the next active sample
 //!   then starts its train at its own start.
+//! * A *train* is a run of pulses without a pause (each at exactly the previous one's
+//!   period). With a [`TrainShape`] of `burst` 2 or 3 each pulse of the train becomes a
+//!   doublet or triplet (pulses `burst_spacing_us` apart, 5 ms by default, as
+//!   commercial stimulators do); with `ramp_up_pulses = n` the amplitude of the train's
+//!   k-th pulse group (k ≤ n) is scaled by k/(n + 1), and with `ramp_down_pulses = m`
+//!   the last m groups of a train are scaled down the same way (the pattern is known
+//!   ahead, so the player looks ahead to the train's end).
 
 use crate::units::{
     Current, Frequency, Micros, PulseWidth, DEVICE_MAX_CURRENT_MA, FREQUENCY_CEILING_HZ,
@@ -27,7 +34,11 @@ use crate::units::{
 use crate::Real;
 
 /// One piecewise-constant stimulation sample of a channel.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(bound(
+    serialize = "T: serde::Serialize",
+    deserialize = "T: Real + serde::Deserialize<'de>"
+))]
 pub struct Sample<T = f64> {
     /// When the sample takes effect (µs since the pattern's start).
     pub start: Micros,
@@ -47,11 +58,95 @@ impl<T: Real> Sample<T> {
     }
 }
 
-/// One output channel: its samples, in increasing order of start, the first at 0.
+/// The most pulses a burst may have (a triplet).
+pub const MAX_BURST: u8 = 3;
+/// The most pulse groups a ramp may span.
+pub const MAX_RAMP_PULSES: u8 = 50;
+/// The longest interphase gap a pulse may have (µs).
+pub const INTERPHASE_GAP_CEILING_US: u32 = 1000;
+/// The shortest spacing of the pulses of a burst (µs).
+pub const MIN_BURST_SPACING_US: u32 = 1000;
+
+/// How a channel shapes its trains: bursts, ramps and the pulses' interphase gap.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+pub struct TrainShape {
+    /// Pulses per group: 1 (single pulses), 2 (doublets) or 3 (triplets).
+    pub burst: u8,
+    /// Spacing of the pulses within a group (µs); 5000 by default.
+    pub burst_spacing_us: u32,
+    /// Pulse groups over which a train's amplitude ramps up (0: none).
+    pub ramp_up_pulses: u8,
+    /// Pulse groups over which a train's amplitude ramps down at its end (0: none).
+    pub ramp_down_pulses: u8,
+    /// Gap between the two phases of each biphasic pulse (µs); 100 by default.
+    pub interphase_gap_us: u32,
+}
+
+impl Default for TrainShape {
+    fn default() -> Self {
+        TrainShape {
+            burst: 1,
+            burst_spacing_us: 5000,
+            ramp_up_pulses: 0,
+            ramp_down_pulses: 0,
+            interphase_gap_us: 100,
+        }
+    }
+}
+
+impl TrainShape {
+    /// Checks the shape against the code's bounds; `channel` names it in the error.
+    pub fn validate(&self, channel: usize) -> Result<(), PatternError> {
+        let bad = |field, value: u64, min: u64, max: u64| {
+            if value < min || value > max {
+                Err(PatternError::BadTrainShape {
+                    channel,
+                    field,
+                    value,
+                    min,
+                    max,
+                })
+            } else {
+                Ok(())
+            }
+        };
+        bad("burst", u64::from(self.burst), 1, u64::from(MAX_BURST))?;
+        bad(
+            "burst_spacing_us",
+            u64::from(self.burst_spacing_us),
+            u64::from(MIN_BURST_SPACING_US),
+            100_000,
+        )?;
+        bad(
+            "ramp_up_pulses",
+            u64::from(self.ramp_up_pulses),
+            0,
+            u64::from(MAX_RAMP_PULSES),
+        )?;
+        bad(
+            "ramp_down_pulses",
+            u64::from(self.ramp_down_pulses),
+            0,
+            u64::from(MAX_RAMP_PULSES),
+        )?;
+        bad(
+            "interphase_gap_us",
+            u64::from(self.interphase_gap_us),
+            0,
+            u64::from(INTERPHASE_GAP_CEILING_US),
+        )?;
+        Ok(())
+    }
+}
+
+/// One output channel: its samples, in increasing order of start, the first at 0, and
+/// the shape of its trains.
 #[derive(Debug, Clone, Copy)]
 pub struct Channel<'a, T = f64> {
     /// The samples, strictly increasing in `start`, the first starting at 0 µs.
     pub samples: &'a [Sample<T>],
+    /// Bursts, ramps and interphase gap.
+    pub train: TrainShape,
 }
 
 /// A whole stimulation pattern.
@@ -126,6 +221,19 @@ pub enum PatternError {
         /// The device maximum (mA).
         max_ma: f64,
     },
+    /// A train-shape setting out of its bounds.
+    BadTrainShape {
+        /// Channel index.
+        channel: usize,
+        /// The setting.
+        field: &'static str,
+        /// Its value.
+        value: u64,
+        /// Smallest allowed.
+        min: u64,
+        /// Largest allowed.
+        max: u64,
+    },
     /// A frequency above the code's ceiling.
     FrequencyAboveCeiling {
         /// Channel index.
@@ -168,6 +276,10 @@ impl core::fmt::Display for PatternError {
                 f,
                 "channel {channel}, sample {sample}: amplitude {value_ma} mA is above the device maximum of {max_ma} mA"
             ),
+            BadTrainShape { channel, field, value, min, max } => write!(
+                f,
+                "channel {channel}: {field} = {value} is outside the allowed range [{min}, {max}]"
+            ),
             FrequencyAboveCeiling { channel, sample, value_hz, ceiling_hz } => write!(
                 f,
                 "channel {channel}, sample {sample}: frequency {value_hz} Hz is above the ceiling of {ceiling_hz} Hz"
@@ -177,9 +289,18 @@ impl core::fmt::Display for PatternError {
 }
 
 impl<'a, T: Real> Channel<'a, T> {
+    /// A channel of single pulses with the default [`TrainShape`].
+    pub fn new(samples: &'a [Sample<T>]) -> Self {
+        Channel {
+            samples,
+            train: TrainShape::default(),
+        }
+    }
+
     /// Checks the channel's own structure and the absolute ceilings of each sample.
     /// `channel` is the channel's index (for the error), `end` the pattern's end.
     pub fn validate(&self, channel: usize, end: Micros) -> Result<(), PatternError> {
+        self.train.validate(channel)?;
         let first = self
             .samples
             .first()
@@ -254,9 +375,13 @@ impl<'a, T: Real> Channel<'a, T> {
     pub fn pulses(&self, end: Micros) -> PulseTimes<'a, T> {
         PulseTimes {
             samples: self.samples,
+            shape: self.train,
             end: end.0,
             cursor: 0,
             candidate: self.samples.first().map(|s| s.start.0),
+            last_onset: None,
+            group_in_train: 0,
+            group: None,
         }
     }
 }
@@ -289,19 +414,104 @@ pub struct Pulse<T = f64> {
     pub t: Micros,
     /// Pulse width of each phase (µs).
     pub pulse_width: PulseWidth<T>,
-    /// Current amplitude (mA).
+    /// Current amplitude (mA), after the train's ramp.
     pub amplitude: Current<T>,
+    /// Position within its burst (0 for the first or only pulse).
+    pub burst_index: u8,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Group<T> {
+    onset: u64,
+    next: u8,
+    pulse_width: PulseWidth<T>,
+    amplitude: Current<T>,
 }
 
 /// Iterator over the pulses of one channel (see the module docs for the timing rule).
 /// Allocation-free; each call advances a cursor, so a whole channel costs O(pulses +
-/// samples).
+/// samples), plus a look-ahead of at most `ramp_down_pulses` groups per group.
 #[derive(Debug, Clone)]
 pub struct PulseTimes<'a, T = f64> {
     samples: &'a [Sample<T>],
+    shape: TrainShape,
     end: u64,
     cursor: usize,
     candidate: Option<u64>,
+    /// The last group onset and its period: a new onset exactly one period later
+    /// continues the train.
+    last_onset: Option<(u64, u64)>,
+    group_in_train: u32,
+    group: Option<Group<T>>,
+}
+
+impl<'a, T: Real> PulseTimes<'a, T> {
+    /// The active sample in force at `t` (from cursor `from` on), with its index.
+    fn active_at(&self, from: usize, t: u64) -> Option<(usize, &'a Sample<T>)> {
+        if t >= self.end {
+            return None;
+        }
+        let mut i = from;
+        while let Some(next) = self.samples.get(i + 1) {
+            if next.start.0 <= t {
+                i += 1;
+            } else {
+                break;
+            }
+        }
+        self.samples
+            .get(i)
+            .filter(|s| s.is_active())
+            .map(|s| (i, s))
+    }
+
+    /// How many further group onsets the current train has after one at `t` with
+    /// period `period`, counting at most `cap`.
+    fn remaining_in_train(&self, mut t: u64, mut period: u64, cap: u8) -> u8 {
+        let mut n = 0u8;
+        let mut from = self.cursor;
+        while n < cap {
+            t = t.saturating_add(period);
+            match self.active_at(from, t) {
+                Some((i, s)) => {
+                    n += 1;
+                    from = i;
+                    period = match s.frequency.period_us() {
+                        Some(p) => p,
+                        None => break,
+                    };
+                }
+                None => break,
+            }
+        }
+        n
+    }
+
+    fn ramp_scale(&self, t: u64, period: u64) -> Option<(u32, u32)> {
+        let k = self.group_in_train;
+        let up = u32::from(self.shape.ramp_up_pulses);
+        let down = self.shape.ramp_down_pulses;
+        let mut scale: Option<(u32, u32)> = None;
+        if k <= up {
+            scale = Some((k, up + 1));
+        }
+        if down > 0 {
+            let r = u32::from(self.remaining_in_train(t, period, down));
+            if r < u32::from(down) {
+                let d = (r + 1, u32::from(down) + 1);
+                // Keep the smaller of the two fractions.
+                scale = match scale {
+                    Some((a, b))
+                        if u64::from(a) * u64::from(d.1) <= u64::from(d.0) * u64::from(b) =>
+                    {
+                        Some((a, b))
+                    }
+                    _ => Some(d),
+                };
+            }
+        }
+        scale
+    }
 }
 
 impl<'a, T: Real> Iterator for PulseTimes<'a, T> {
@@ -309,6 +519,27 @@ impl<'a, T: Real> Iterator for PulseTimes<'a, T> {
 
     fn next(&mut self) -> Option<Pulse<T>> {
         loop {
+            if let Some(g) = self.group.as_mut() {
+                if g.next < self.shape.burst {
+                    let t = g
+                        .onset
+                        .saturating_add(u64::from(g.next) * u64::from(self.shape.burst_spacing_us));
+                    let idx = g.next;
+                    g.next += 1;
+                    if t >= self.end {
+                        self.group = None;
+                        self.candidate = None;
+                        return None;
+                    }
+                    return Some(Pulse {
+                        t: Micros(t),
+                        pulse_width: g.pulse_width,
+                        amplitude: g.amplitude,
+                        burst_index: idx,
+                    });
+                }
+                self.group = None;
+            }
             let t = self.candidate?;
             if t >= self.end {
                 self.candidate = None;
@@ -321,17 +552,39 @@ impl<'a, T: Real> Iterator for PulseTimes<'a, T> {
                     break;
                 }
             }
-            let s = self.samples.get(self.cursor)?;
-            if s.is_active() {
-                self.candidate = s.frequency.period_us().map(|p| t.saturating_add(p));
-                return Some(Pulse {
-                    t: Micros(t),
-                    pulse_width: s.pulse_width,
-                    amplitude: s.amplitude,
-                });
-            }
-            // Inactive: the next chance is the next sample's start.
-            self.candidate = self.samples.get(self.cursor + 1).map(|n| n.start.0);
+            let s = *self.samples.get(self.cursor)?;
+            let period = match (s.is_active(), s.frequency.period_us()) {
+                (true, Some(p)) => p,
+                _ => {
+                    // Inactive: the next chance is the next sample's start.
+                    self.candidate = self.samples.get(self.cursor + 1).map(|n| n.start.0);
+                    self.last_onset = None;
+                    continue;
+                }
+            };
+            let continues = self
+                .last_onset
+                .is_some_and(|(lo, lp)| lo.saturating_add(lp) == t);
+            self.group_in_train = if continues {
+                self.group_in_train.saturating_add(1)
+            } else {
+                1
+            };
+            let amplitude = match self.ramp_scale(t, period) {
+                Some((num, den)) => {
+                    let f = T::from_f64(f64::from(num) / f64::from(den));
+                    Current::new(s.amplitude.ma() * f).unwrap_or(Current::zero())
+                }
+                None => s.amplitude,
+            };
+            self.last_onset = Some((t, period));
+            self.candidate = Some(t.saturating_add(period));
+            self.group = Some(Group {
+                onset: t,
+                next: 0,
+                pulse_width: s.pulse_width,
+                amplitude,
+            });
         }
     }
 }
@@ -352,7 +605,7 @@ mod tests {
     #[test]
     fn constant_train_has_exact_period() {
         let samples = [s(0, 300.0, 40.0, 20.0)];
-        let ch = Channel { samples: &samples };
+        let ch = Channel::new(&samples);
         let times: Vec<u64> = ch.pulses(Micros(200_000)).map(|p| p.t.0).collect();
         assert_eq!(times, vec![0, 50_000, 100_000, 150_000]);
     }
@@ -364,7 +617,7 @@ mod tests {
             s(120_000, 0.0, 40.0, 20.0),
             s(300_000, 200.0, 40.0, 40.0),
         ];
-        let ch = Channel { samples: &samples };
+        let ch = Channel::new(&samples);
         let p: Vec<(u64, f64)> = ch
             .pulses(Micros(360_000))
             .map(|p| (p.t.0, p.pulse_width.us()))
@@ -386,7 +639,7 @@ mod tests {
     fn frequency_change_applies_from_the_next_pulse() {
         // 10 Hz until 150 ms, then 50 Hz: the pulse at 100 ms still waits 100 ms.
         let samples = [s(0, 100.0, 30.0, 10.0), s(150_000, 100.0, 30.0, 50.0)];
-        let ch = Channel { samples: &samples };
+        let ch = Channel::new(&samples);
         let t: Vec<u64> = ch.pulses(Micros(260_000)).map(|p| p.t.0).collect();
         assert_eq!(t, vec![0, 100_000, 200_000, 220_000, 240_000]);
     }
@@ -395,7 +648,7 @@ mod tests {
     fn validation_names_channel_sample_and_value() {
         let bad = [s(0, 100.0, 30.0, 20.0), s(1000, 421.0, 30.0, 20.0)];
         let good = [s(0, 420.0, 30.0, 20.0)];
-        let chans = [Channel { samples: &good }, Channel { samples: &bad }];
+        let chans = [Channel::new(&good), Channel::new(&bad)];
         let p = Pattern {
             channels: &chans,
             end: Micros(5_000),
@@ -410,9 +663,7 @@ mod tests {
             })
         );
         let unordered = [s(0, 100.0, 30.0, 20.0), s(0, 100.0, 30.0, 20.0)];
-        let chans = [Channel {
-            samples: &unordered,
-        }];
+        let chans = [Channel::new(&unordered)];
         let p = Pattern {
             channels: &chans,
             end: Micros(5_000),
@@ -426,7 +677,7 @@ mod tests {
             })
         ));
         let late = [s(10, 100.0, 30.0, 20.0)];
-        let chans = [Channel { samples: &late }];
+        let chans = [Channel::new(&late)];
         let p = Pattern {
             channels: &chans,
             end: Micros(5_000),
@@ -435,14 +686,14 @@ mod tests {
             p.validate(),
             Err(PatternError::FirstSampleNotAtZero { .. })
         ));
-        let chans = [Channel { samples: &good }];
+        let chans = [Channel::new(&good)];
         let p = Pattern {
             channels: &chans,
             end: Micros(5_000),
         };
         assert_eq!(p.validate(), Ok(()));
         let hot = [s(0, 100.0, 131.0, 20.0)];
-        let chans = [Channel { samples: &hot }];
+        let chans = [Channel::new(&hot)];
         let p = Pattern {
             channels: &chans,
             end: Micros(5_000),
@@ -456,7 +707,7 @@ mod tests {
     #[test]
     fn sample_at_finds_the_sample_in_force() {
         let samples = [s(0, 100.0, 30.0, 20.0), s(1000, 200.0, 30.0, 20.0)];
-        let ch = Channel { samples: &samples };
+        let ch = Channel::new(&samples);
         assert_eq!(
             ch.sample_at(Micros(999), Micros(2000))
                 .unwrap()
@@ -472,5 +723,118 @@ mod tests {
             200.0
         );
         assert!(ch.sample_at(Micros(2000), Micros(2000)).is_none());
+    }
+}
+
+#[cfg(test)]
+mod train_tests {
+    use super::*;
+
+    fn s(start_us: u64, pw: f64, amp: f64, hz: f64) -> Sample<f64> {
+        Sample {
+            start: Micros(start_us),
+            pulse_width: PulseWidth::new(pw).unwrap(),
+            amplitude: Current::new(amp).unwrap(),
+            frequency: Frequency::new(hz).unwrap(),
+        }
+    }
+
+    fn collect(samples: &[Sample<f64>], train: TrainShape, end: u64) -> Vec<(u64, f64, u8)> {
+        Channel { samples, train }
+            .pulses(Micros(end))
+            .map(|p| (p.t.0, p.amplitude.ma(), p.burst_index))
+            .collect()
+    }
+
+    #[test]
+    fn doublets_are_5ms_apart_in_each_period() {
+        let train = TrainShape {
+            burst: 2,
+            ..TrainShape::default()
+        };
+        let p = collect(&[s(0, 300.0, 40.0, 20.0)], train, 120_000);
+        let t: Vec<u64> = p.iter().map(|x| x.0).collect();
+        assert_eq!(t, vec![0, 5_000, 50_000, 55_000, 100_000, 105_000]);
+        assert_eq!(p[1].2, 1);
+        let train = TrainShape {
+            burst: 3,
+            burst_spacing_us: 4_000,
+            ..TrainShape::default()
+        };
+        let t: Vec<u64> = collect(&[s(0, 300.0, 40.0, 10.0)], train, 150_000)
+            .iter()
+            .map(|x| x.0)
+            .collect();
+        assert_eq!(t, vec![0, 4_000, 8_000, 100_000, 104_000, 108_000]);
+    }
+
+    #[test]
+    fn ramps_scale_the_first_and_last_groups_of_each_train() {
+        let train = TrainShape {
+            ramp_up_pulses: 3,
+            ramp_down_pulses: 2,
+            ..TrainShape::default()
+        };
+        // Two trains of 6 pulses at 20 Hz (0–300 ms and 500–800 ms), 40 mA.
+        let samples = [
+            s(0, 300.0, 40.0, 20.0),
+            s(300_000, 0.0, 40.0, 20.0),
+            s(500_000, 300.0, 40.0, 20.0),
+        ];
+        let amps: Vec<f64> = collect(&samples, train, 800_000)
+            .iter()
+            .map(|x| x.1)
+            .collect();
+        let expect = [10.0, 20.0, 30.0, 40.0, 80.0 / 3.0, 40.0 / 3.0];
+        assert_eq!(amps.len(), 12);
+        for (a, e) in amps.iter().zip(expect.iter().chain(expect.iter())) {
+            assert!((a - e).abs() < 1e-12, "{amps:?}");
+        }
+    }
+
+    #[test]
+    fn a_short_train_takes_the_smaller_of_both_ramps() {
+        let train = TrainShape {
+            ramp_up_pulses: 4,
+            ramp_down_pulses: 4,
+            ..TrainShape::default()
+        };
+        let amps: Vec<f64> = collect(&[s(0, 300.0, 50.0, 20.0)], train, 150_000)
+            .iter()
+            .map(|x| x.1)
+            .collect();
+        // Three groups: up 1/5, 2/5, 3/5; down (from the end) 1/5, 2/5, 3/5.
+        assert_eq!(amps.len(), 3);
+        for (a, e) in amps.iter().zip([10.0, 20.0, 10.0]) {
+            assert!((a - e).abs() < 1e-12, "{amps:?}");
+        }
+    }
+
+    #[test]
+    fn bad_shape_is_refused() {
+        let samples = [s(0, 300.0, 40.0, 20.0)];
+        let c = Channel {
+            samples: &samples,
+            train: TrainShape {
+                burst: 4,
+                ..TrainShape::default()
+            },
+        };
+        assert!(matches!(
+            c.validate(0, Micros(1000)),
+            Err(PatternError::BadTrainShape {
+                field: "burst",
+                value: 4,
+                ..
+            })
+        ));
+        let c = Channel {
+            samples: &samples,
+            train: TrainShape {
+                interphase_gap_us: 5000,
+                ..TrainShape::default()
+            },
+        };
+        assert!(c.validate(0, Micros(1000)).is_err());
     }
 }

@@ -53,8 +53,18 @@ fn checked<T: Real>(value: T) -> Result<T, UnitError> {
 macro_rules! quantity {
     ($(#[$doc:meta])* $name:ident, $unit:literal, $getter:ident) => {
         $(#[$doc])*
-        #[derive(Debug, Clone, Copy, PartialEq, PartialOrd)]
+        #[derive(Debug, Clone, Copy, PartialEq, PartialOrd, serde::Serialize)]
+        #[serde(transparent)]
         pub struct $name<T = f64>(T);
+
+        /// Deserializing goes through the constructor: NaN, ±∞ and negative values
+        /// are refused.
+        impl<'de, T: Real + serde::Deserialize<'de>> serde::Deserialize<'de> for $name<T> {
+            fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+                let v = T::deserialize(d)?;
+                Self::new(v).map_err(serde::de::Error::custom)
+            }
+        }
 
         impl<T: Real> $name<T> {
             #[doc = concat!("A value in ", $unit, "; refuses NaN, ±∞ and negative values.")]
@@ -118,7 +128,20 @@ impl<T: Real> Frequency<T> {
 
 /// A time on the stimulation clock (µs since the start of the pattern). Integer, so
 /// that pulse instants are exact and the same on every platform and float type.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Default)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    PartialOrd,
+    Ord,
+    Hash,
+    Default,
+    serde::Serialize,
+    serde::Deserialize,
+)]
+#[serde(transparent)]
 pub struct Micros(pub u64);
 
 impl Micros {

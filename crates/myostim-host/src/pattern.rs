@@ -21,10 +21,13 @@
 //! Per channel, `t_s` gives each sample's start (s; the first must be 0, strictly
 //! increasing, rounded to whole µs), and `pulse_width_us`, `amplitude_mA`,
 //! `frequency_Hz` either one value per sample or a single value for all. A sample holds
-//! until the next one starts, the last one until `duration_s`. Unknown keys are errors.
+//! until the next one starts, the last one until `duration_s`. Optional per channel:
+//! `burst` (1, 2 or 3 pulses per group: doublets, triplets), `burst_spacing_us` (5000),
+//! `ramp_up_pulses` and `ramp_down_pulses` (0: amplitude ramps over that many groups at
+//! a train's start and end), `interphase_gap_us` (100). Unknown keys are errors.
 //! Validation names the channel, the sample index, the field, the value and the limit.
 
-use myostim_core::pattern::{Channel, Pattern, Sample};
+use myostim_core::pattern::{Channel, Pattern, Sample, TrainShape};
 use myostim_core::units::{Current, Frequency, Micros, PulseWidth, UnitError};
 use myostim_core::Real;
 use serde::{Deserialize, Serialize};
@@ -43,6 +46,8 @@ pub struct ChannelData {
     pub muscle: String,
     /// The samples, validated.
     pub samples: Vec<Sample<f64>>,
+    /// Bursts, ramps and interphase gap of its trains.
+    pub train: TrainShape,
 }
 
 /// A validated stimulation pattern that owns its samples.
@@ -67,6 +72,8 @@ pub struct ChannelArrays {
     pub amplitude_ma: Vec<f64>,
     /// Frequencies (Hz), one per sample or one for all.
     pub frequency_hz: Vec<f64>,
+    /// Bursts, ramps and interphase gap.
+    pub train: TrainShape,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -95,6 +102,26 @@ struct ChannelFile {
     amplitude_ma: OneOrMany,
     #[serde(rename = "frequency_Hz")]
     frequency_hz: OneOrMany,
+    #[serde(default = "one")]
+    burst: u8,
+    #[serde(default = "default_spacing")]
+    burst_spacing_us: u32,
+    #[serde(default)]
+    ramp_up_pulses: u8,
+    #[serde(default)]
+    ramp_down_pulses: u8,
+    #[serde(default = "default_gap")]
+    interphase_gap_us: u32,
+}
+
+fn one() -> u8 {
+    1
+}
+fn default_spacing() -> u32 {
+    TrainShape::default().burst_spacing_us
+}
+fn default_gap() -> u32 {
+    TrainShape::default().interphase_gap_us
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -174,6 +201,7 @@ impl StimPattern {
             out.push(ChannelData {
                 muscle: c.muscle,
                 samples,
+                train: c.train,
             });
         }
         let pattern = StimPattern { end, channels: out };
@@ -213,6 +241,7 @@ impl StimPattern {
             .iter()
             .map(|c| Channel {
                 samples: &c.samples,
+                train: c.train,
             })
             .collect()
     }
@@ -259,6 +288,7 @@ impl StimPattern {
                 pulse_width_us: c.samples.iter().map(|s| s.pulse_width.us()).collect(),
                 amplitude_ma: c.samples.iter().map(|s| s.amplitude.ma()).collect(),
                 frequency_hz: c.samples.iter().map(|s| s.frequency.hz()).collect(),
+                train: c.train,
             })
             .collect()
     }
@@ -290,6 +320,13 @@ impl StimPattern {
                 pulse_width_us: c.pulse_width_us.into_vec(),
                 amplitude_ma: c.amplitude_ma.into_vec(),
                 frequency_hz: c.frequency_hz.into_vec(),
+                train: TrainShape {
+                    burst: c.burst,
+                    burst_spacing_us: c.burst_spacing_us,
+                    ramp_up_pulses: c.ramp_up_pulses,
+                    ramp_down_pulses: c.ramp_down_pulses,
+                    interphase_gap_us: c.interphase_gap_us,
+                },
             })
             .collect();
         Self::from_arrays(file.duration_s, channels)
@@ -310,6 +347,11 @@ impl StimPattern {
                     pulse_width_us: OneOrMany::Many(c.pulse_width_us),
                     amplitude_ma: OneOrMany::Many(c.amplitude_ma),
                     frequency_hz: OneOrMany::Many(c.frequency_hz),
+                    burst: c.train.burst,
+                    burst_spacing_us: c.train.burst_spacing_us,
+                    ramp_up_pulses: c.train.ramp_up_pulses,
+                    ramp_down_pulses: c.train.ramp_down_pulses,
+                    interphase_gap_us: c.train.interphase_gap_us,
                 })
                 .collect(),
         };
@@ -340,7 +382,8 @@ fn channel_index(e: &myostim_core::pattern::PatternError) -> Option<usize> {
         | StartsAfterEnd { channel, .. }
         | PulseWidthAboveCeiling { channel, .. }
         | CurrentAboveDeviceMax { channel, .. }
-        | FrequencyAboveCeiling { channel, .. } => Some(channel),
+        | FrequencyAboveCeiling { channel, .. }
+        | BadTrainShape { channel, .. } => Some(channel),
     }
 }
 

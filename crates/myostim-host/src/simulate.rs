@@ -269,7 +269,14 @@ pub fn simulate_knee_in<T: Real>(
     let inputs = knee_inputs(pattern)?;
     let params_t: KneeParams<T> = params.cast();
     let samples = pattern.cast_samples::<T>();
-    let channels: Vec<Channel<'_, T>> = samples.iter().map(|s| Channel { samples: s }).collect();
+    let channels: Vec<Channel<'_, T>> = samples
+        .iter()
+        .zip(&pattern.channels)
+        .map(|(s, c)| Channel {
+            samples: s,
+            train: c.train,
+        })
+        .collect();
     let core = Pattern {
         channels: &channels,
         end: pattern.end,
@@ -372,6 +379,7 @@ impl Ramp {
                 pulse_width_us: pw,
                 amplitude_ma: vec![self.amplitude_ma],
                 frequency_hz: vec![self.frequency_hz],
+                train: Default::default(),
             }],
         )
     }

@@ -1,0 +1,414 @@
+//! The device form of a stimulation pattern: what the host sends to the stimulator and
+//! the firmware decodes, in `no_std`, without an allocator.
+//!
+//! ```text
+//! [ version: u8 = 1 ][ postcard(DevicePattern) ][ CRC-32 of all before it: u32 LE ]
+//! ```
+//!
+//! The CRC is CRC-32/ISO-HDLC (the IEEE 802.3 polynomial, reflected, as in zlib and
+//! PNG). [`decode`] rejects the bytes **whole** on the first problem — too short, bad
+//! CRC, unknown version, malformed or trailing postcard data, sample counts that do
+//! not add up, a pattern that fails the core's validation, or limits that break the
+//! code's ceilings — so nothing of a corrupted pattern is ever played. The values are
+//! `f32`, as the MCU computes: a pattern encoded on the host and decoded on the MCU is
+//! the same `Pattern<f32>` the host's `pattern supervise` plays.
+
+use crate::pattern::{Channel, Pattern, PatternError, Sample, TrainShape};
+use crate::safety::{LimitError, Limits, MAX_CHANNELS};
+use crate::units::Micros;
+
+/// The version byte this code reads and writes.
+pub const VERSION: u8 = 1;
+/// The most samples a device pattern holds (all channels together).
+pub const MAX_SAMPLES: usize = 512;
+
+/// One channel of a device pattern: its train shape and how many of the pattern's
+/// samples (consecutive, in channel order) are its own.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct DeviceChannel {
+    /// Bursts, ramps, interphase gap.
+    pub train: TrainShape,
+    /// Number of samples.
+    pub sample_count: u16,
+}
+
+/// A pattern in the device's fixed-capacity storage.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct DevicePattern {
+    /// The pattern's end (µs).
+    pub end: Micros,
+    /// The channels, in output order.
+    pub channels: heapless::Vec<DeviceChannel, MAX_CHANNELS>,
+    /// Every channel's samples, one channel after the other.
+    pub samples: heapless::Vec<Sample<f32>, MAX_SAMPLES>,
+    /// The limits the pattern was made for; the device plays it within the stricter of
+    /// these and its own.
+    pub limits: Option<Limits>,
+}
+
+/// Why bytes were rejected.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum DecodeError {
+    /// Fewer bytes than a version byte and a CRC.
+    TooShort {
+        /// Bytes received.
+        len: usize,
+    },
+    /// The CRC does not match.
+    BadCrc {
+        /// The CRC carried by the data.
+        saved: u32,
+        /// The CRC of the data received.
+        computed: u32,
+    },
+    /// An unknown version byte.
+    BadVersion {
+        /// The version found.
+        found: u8,
+        /// The version this code reads.
+        expected: u8,
+    },
+    /// The postcard payload does not decode (or holds more than the capacities).
+    Malformed,
+    /// Bytes left over after the payload.
+    TrailingBytes {
+        /// How many.
+        count: usize,
+    },
+    /// The channels' sample counts do not add up to the samples present.
+    SampleCountMismatch {
+        /// The sum of the channels' counts.
+        declared: usize,
+        /// The samples present.
+        present: usize,
+    },
+    /// The pattern fails the core's validation.
+    Pattern(PatternError),
+    /// The limits break the code's ceilings.
+    Limits(LimitError),
+}
+
+impl core::error::Error for DecodeError {}
+
+impl core::fmt::Display for DecodeError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            DecodeError::TooShort { len } => write!(f, "{len} bytes: too short for a pattern"),
+            DecodeError::BadCrc { saved, computed } => {
+                write!(
+                    f,
+                    "bad CRC: the data says {saved:#010x}, the bytes give {computed:#010x}"
+                )
+            }
+            DecodeError::BadVersion { found, expected } => {
+                write!(f, "version {found}: this code reads version {expected}")
+            }
+            DecodeError::Malformed => write!(f, "malformed payload"),
+            DecodeError::TrailingBytes { count } => write!(f, "{count} bytes after the payload"),
+            DecodeError::SampleCountMismatch { declared, present } => write!(
+                f,
+                "the channels declare {declared} samples, {present} are present"
+            ),
+            DecodeError::Pattern(e) => write!(f, "invalid pattern: {e}"),
+            DecodeError::Limits(e) => write!(f, "invalid limits: {e}"),
+        }
+    }
+}
+
+/// Why a pattern could not be put in device form.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EncodeError {
+    /// More channels or samples than the device holds.
+    TooLarge {
+        /// Channels asked for.
+        channels: usize,
+        /// Samples asked for.
+        samples: usize,
+    },
+    /// The output buffer is too small.
+    BufferTooSmall,
+}
+
+impl core::error::Error for EncodeError {}
+
+impl core::fmt::Display for EncodeError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            EncodeError::TooLarge { channels, samples } => write!(
+                f,
+                "{channels} channels and {samples} samples: the device holds at most {MAX_CHANNELS} channels and {MAX_SAMPLES} samples"
+            ),
+            EncodeError::BufferTooSmall => write!(f, "the output buffer is too small"),
+        }
+    }
+}
+
+// Evaluated at compile time: an index out of bounds would stop the build, not the MCU.
+#[allow(clippy::indexing_slicing)]
+const fn crc_table() -> [u32; 256] {
+    let mut table = [0u32; 256];
+    let mut i = 0;
+    while i < 256 {
+        let mut c = i as u32;
+        let mut k = 0;
+        while k < 8 {
+            c = if c & 1 != 0 {
+                0xEDB8_8320 ^ (c >> 1)
+            } else {
+                c >> 1
+            };
+            k += 1;
+        }
+        table[i] = c;
+        i += 1;
+    }
+    table
+}
+
+static CRC_TABLE: [u32; 256] = crc_table();
+
+/// CRC-32/ISO-HDLC of `data` (check value: `crc32(b"123456789") == 0xCBF4_3926`).
+pub fn crc32(data: &[u8]) -> u32 {
+    let mut c = 0xFFFF_FFFFu32;
+    for &b in data {
+        let idx = ((c ^ u32::from(b)) & 0xFF) as usize;
+        c = CRC_TABLE.get(idx).copied().unwrap_or(0) ^ (c >> 8);
+    }
+    c ^ 0xFFFF_FFFF
+}
+
+impl DevicePattern {
+    /// The device form of a pattern (and the limits it was made for).
+    pub fn from_pattern(p: &Pattern<'_, f32>, limits: Option<Limits>) -> Result<Self, EncodeError> {
+        let total: usize = p.channels.iter().map(|c| c.samples.len()).sum();
+        let too_large = EncodeError::TooLarge {
+            channels: p.channels.len(),
+            samples: total,
+        };
+        let mut channels = heapless::Vec::new();
+        let mut samples = heapless::Vec::new();
+        for c in p.channels {
+            let sample_count = u16::try_from(c.samples.len()).map_err(|_| too_large)?;
+            channels
+                .push(DeviceChannel {
+                    train: c.train,
+                    sample_count,
+                })
+                .map_err(|_| too_large)?;
+            for s in c.samples {
+                samples.push(*s).map_err(|_| too_large)?;
+            }
+        }
+        Ok(DevicePattern {
+            end: p.end,
+            channels,
+            samples,
+            limits,
+        })
+    }
+
+    /// The channels as the core's borrowed form (make a [`Pattern`] of them with
+    /// [`DevicePattern::end`]).
+    pub fn core_channels(&self) -> heapless::Vec<Channel<'_, f32>, MAX_CHANNELS> {
+        let mut out = heapless::Vec::new();
+        let mut at = 0usize;
+        for c in &self.channels {
+            let n = usize::from(c.sample_count);
+            let samples = self.samples.get(at..at + n).unwrap_or(&[]);
+            at += n;
+            // Capacity is MAX_CHANNELS, as `channels`': the push cannot fail.
+            let _ = out.push(Channel {
+                samples,
+                train: c.train,
+            });
+        }
+        out
+    }
+
+    fn check(&self) -> Result<(), DecodeError> {
+        let declared: usize = self
+            .channels
+            .iter()
+            .map(|c| usize::from(c.sample_count))
+            .sum();
+        if declared != self.samples.len() {
+            return Err(DecodeError::SampleCountMismatch {
+                declared,
+                present: self.samples.len(),
+            });
+        }
+        let channels = self.core_channels();
+        Pattern {
+            channels: &channels,
+            end: self.end,
+        }
+        .validate()
+        .map_err(DecodeError::Pattern)?;
+        if let Some(l) = &self.limits {
+            l.check().map_err(DecodeError::Limits)?;
+        }
+        Ok(())
+    }
+}
+
+/// Writes the device form of `pattern` into `buf`; returns the number of bytes used.
+pub fn encode(pattern: &DevicePattern, buf: &mut [u8]) -> Result<usize, EncodeError> {
+    let (first, rest) = buf.split_first_mut().ok_or(EncodeError::BufferTooSmall)?;
+    *first = VERSION;
+    let used = postcard::to_slice(pattern, rest)
+        .map_err(|_| EncodeError::BufferTooSmall)?
+        .len();
+    let n = 1 + used;
+    let crc = crc32(buf.get(..n).ok_or(EncodeError::BufferTooSmall)?);
+    buf.get_mut(n..n + 4)
+        .ok_or(EncodeError::BufferTooSmall)?
+        .copy_from_slice(&crc.to_le_bytes());
+    Ok(n + 4)
+}
+
+/// Decodes and validates the device form (see the module docs); nothing is returned
+/// unless everything is right.
+pub fn decode(bytes: &[u8]) -> Result<DevicePattern, DecodeError> {
+    let len = bytes.len();
+    if len < 5 {
+        return Err(DecodeError::TooShort { len });
+    }
+    let (body, tail) = bytes.split_at(len - 4);
+    let mut saved = [0u8; 4];
+    saved.copy_from_slice(tail);
+    let saved = u32::from_le_bytes(saved);
+    let computed = crc32(body);
+    if saved != computed {
+        return Err(DecodeError::BadCrc { saved, computed });
+    }
+    let (&version, payload) = body.split_first().ok_or(DecodeError::TooShort { len })?;
+    if version != VERSION {
+        return Err(DecodeError::BadVersion {
+            found: version,
+            expected: VERSION,
+        });
+    }
+    let (pattern, rest): (DevicePattern, &[u8]) =
+        postcard::take_from_bytes(payload).map_err(|_| DecodeError::Malformed)?;
+    if !rest.is_empty() {
+        return Err(DecodeError::TrailingBytes { count: rest.len() });
+    }
+    pattern.check()?;
+    Ok(pattern)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::units::{Current, Frequency, PulseWidth};
+
+    fn sample(t: u64, pw: f32) -> Sample<f32> {
+        Sample {
+            start: Micros(t),
+            pulse_width: PulseWidth::new(pw).unwrap(),
+            amplitude: Current::new(40.0).unwrap(),
+            frequency: Frequency::new(20.0).unwrap(),
+        }
+    }
+
+    fn example() -> DevicePattern {
+        let a = [sample(0, 100.0), sample(250_000, 420.0)];
+        let b = [sample(0, 0.0)];
+        let ch = [
+            Channel::new(&a),
+            Channel {
+                samples: &b,
+                train: TrainShape {
+                    burst: 2,
+                    ..TrainShape::default()
+                },
+            },
+        ];
+        DevicePattern::from_pattern(
+            &Pattern {
+                channels: &ch,
+                end: Micros(1_000_000),
+            },
+            Some(Limits::default()),
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn crc_check_value() {
+        assert_eq!(crc32(b"123456789"), 0xCBF4_3926);
+        assert_eq!(crc32(b""), 0);
+    }
+
+    #[test]
+    fn round_trip_and_every_corruption_is_rejected() {
+        let p = example();
+        let mut buf = [0u8; 4096];
+        let n = encode(&p, &mut buf).unwrap();
+        let bytes = &buf[..n];
+        assert_eq!(decode(bytes).unwrap(), p);
+        // Any single flipped bit is caught (by the CRC at the latest).
+        for i in 0..n {
+            for bit in 0..8 {
+                let mut b = bytes.to_vec();
+                b[i] ^= 1 << bit;
+                assert!(decode(&b).is_err(), "flip at byte {i} bit {bit} accepted");
+            }
+        }
+        // Every truncation is rejected.
+        for k in 0..n {
+            assert!(decode(&bytes[..k]).is_err());
+        }
+        // A wrong version with a valid CRC is named.
+        let mut b = bytes.to_vec();
+        b[0] = 2;
+        let crc = crc32(&b[..n - 4]);
+        b[n - 4..].copy_from_slice(&crc.to_le_bytes());
+        assert_eq!(
+            decode(&b),
+            Err(DecodeError::BadVersion {
+                found: 2,
+                expected: 1
+            })
+        );
+    }
+
+    #[test]
+    fn invalid_content_with_a_valid_crc_is_rejected() {
+        let mut p = example();
+        p.channels[0].sample_count = 3;
+        let mut buf = [0u8; 4096];
+        let n = encode(&p, &mut buf).unwrap();
+        assert!(matches!(
+            decode(&buf[..n]),
+            Err(DecodeError::SampleCountMismatch {
+                declared: 4,
+                present: 3
+            })
+        ));
+        let mut p = example();
+        p.samples[1].start = Micros(2_000_000); // after the end
+        let n = encode(&p, &mut buf).unwrap();
+        assert!(matches!(decode(&buf[..n]), Err(DecodeError::Pattern(_))));
+        let mut p = example();
+        if let Some(l) = p.limits.as_mut() {
+            l.channels[0].max_phase_width_us = 500;
+        }
+        let n = encode(&p, &mut buf).unwrap();
+        assert!(matches!(decode(&buf[..n]), Err(DecodeError::Limits(_))));
+    }
+
+    #[test]
+    fn nan_in_the_payload_is_malformed() {
+        let p = example();
+        let mut buf = [0u8; 4096];
+        let n = encode(&p, &mut buf).unwrap();
+        // Find the f32 420.0 and replace it by NaN, then fix the CRC.
+        let needle = 420.0f32.to_le_bytes();
+        let at = buf[..n].windows(4).position(|w| w == needle).unwrap();
+        buf[at..at + 4].copy_from_slice(&f32::NAN.to_le_bytes());
+        let crc = crc32(&buf[..n - 4]);
+        buf[n - 4..n].copy_from_slice(&crc.to_le_bytes());
+        assert_eq!(decode(&buf[..n]), Err(DecodeError::Malformed));
+    }
+}

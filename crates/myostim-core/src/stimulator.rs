@@ -1,0 +1,214 @@
+//! The pattern player: a stimulation pattern played through the scheduler and the
+//! safety supervisor, tick by tick. The firmware runs exactly this, with a hardware
+//! timer for the tick and a real output stage; the host's `pattern supervise` runs it
+//! with a simulated clock. Same pattern, same limits, same ticks: the same pulses, bit
+//! for bit.
+//!
+//! Each [`Stimulator::tick`] covering `[now, now + tick)`:
+//! 1. lets the supervisor check its watchdog (outputs stop on a trip);
+//! 2. takes, in order of nominal time (ties: lower channel first), every pulse the
+//!    pattern asks for before `now + tick` ([`crate::pattern::PulseTimes`]: trains,
+//!    bursts, ramps);
+//! 3. places each on the shared output stage ([`Scheduler`]) and passes it to the
+//!    supervisor at its placed time; what the supervisor lets out goes to the sink.
+//!
+//! A pattern is checked whole against the limits before anything plays
+//! ([`check_pattern`]); one violation and it is refused.
+
+use crate::pattern::{Pattern, Pulse, PulseTimes};
+use crate::safety::{
+    check_pattern, Event, EventSink, Limits, Reason, Scheduler, Supervisor, MAX_CHANNELS,
+};
+use crate::stim::{BiphasicPulse, PulseCommand};
+use crate::units::Micros;
+use crate::Real;
+
+/// Why a pattern cannot be played.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum PlayError {
+    /// The limits are unusable.
+    Limits(crate::safety::LimitError),
+    /// The pattern breaks the limits or its own structure; the first violation found
+    /// and how many there are.
+    Pattern {
+        /// The first violation.
+        first: crate::safety::Violation,
+        /// How many violations in all.
+        count: usize,
+    },
+}
+
+impl core::error::Error for PlayError {}
+
+impl core::fmt::Display for PlayError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            PlayError::Limits(e) => write!(f, "invalid limits: {e}"),
+            PlayError::Pattern { first, count } => {
+                write!(
+                    f,
+                    "the pattern breaks the limits ({count} violations; first: {first})"
+                )
+            }
+        }
+    }
+}
+
+/// A pattern being played (see the module docs).
+#[derive(Debug, Clone)]
+pub struct Stimulator<'a, T: Real = f32> {
+    streams: [Option<PulseTimes<'a, T>>; MAX_CHANNELS],
+    heads: [Option<Pulse<T>>; MAX_CHANNELS],
+    gaps: [T; MAX_CHANNELS],
+    end: Micros,
+    scheduler: Scheduler,
+    supervisor: Supervisor,
+}
+
+impl<'a, T: Real> Stimulator<'a, T> {
+    /// Checks the pattern against the limits and prepares to play it from time 0; the
+    /// watchdog is fed at 0.
+    pub fn new(pattern: &Pattern<'a, T>, limits: Limits) -> Result<Self, PlayError> {
+        limits.check().map_err(PlayError::Limits)?;
+        let mut first = None;
+        let count = check_pattern(pattern, &limits, |v| {
+            if first.is_none() {
+                first = Some(v);
+            }
+        });
+        if let Some(first) = first {
+            return Err(PlayError::Pattern { first, count });
+        }
+        let supervisor = Supervisor::new(limits, 0).map_err(PlayError::Limits)?;
+        let mut streams: [Option<PulseTimes<'a, T>>; MAX_CHANNELS] = Default::default();
+        let mut heads: [Option<Pulse<T>>; MAX_CHANNELS] = [None; MAX_CHANNELS];
+        let mut gaps = [T::zero(); MAX_CHANNELS];
+        for (i, c) in pattern.channels.iter().enumerate().take(MAX_CHANNELS) {
+            let mut p = c.pulses(pattern.end);
+            if let Some(h) = heads.get_mut(i) {
+                *h = p.next();
+            }
+            if let Some(g) = gaps.get_mut(i) {
+                *g = T::from_f64(f64::from(c.train.interphase_gap_us));
+            }
+            if let Some(s) = streams.get_mut(i) {
+                *s = Some(p);
+            }
+        }
+        Ok(Stimulator {
+            streams,
+            heads,
+            gaps,
+            end: pattern.end,
+            scheduler: Scheduler::new(&limits),
+            supervisor,
+        })
+    }
+
+    /// The supervisor (to feed its watchdog, press the emergency stop, re-arm, read the
+    /// counters).
+    pub fn supervisor(&mut self) -> &mut Supervisor {
+        &mut self.supervisor
+    }
+
+    /// The supervisor, read-only.
+    pub fn supervisor_ref(&self) -> &Supervisor {
+        &self.supervisor
+    }
+
+    /// The pattern's end.
+    pub fn end(&self) -> Micros {
+        self.end
+    }
+
+    /// True once every pulse the pattern asks for has been offered.
+    pub fn finished(&self) -> bool {
+        self.heads.iter().all(Option::is_none)
+    }
+
+    /// The earliest pending pulse: its channel and nominal time.
+    fn earliest(&self) -> Option<(usize, u64)> {
+        let mut best: Option<(usize, u64)> = None;
+        for (i, h) in self.heads.iter().enumerate() {
+            if let Some(p) = h {
+                if best.is_none_or(|(_, t)| p.t.0 < t) {
+                    best = Some((i, p.t.0));
+                }
+            }
+        }
+        best
+    }
+
+    /// Plays `[now_us, now_us + tick_us)`; emitted pulses go to `pulses`, events to
+    /// `events`. Returns false when the outputs are disabled (e-stop or watchdog).
+    pub fn tick(
+        &mut self,
+        now_us: u64,
+        tick_us: u32,
+        pulses: &mut impl FnMut(&BiphasicPulse),
+        events: &mut impl EventSink,
+    ) -> bool {
+        let enabled = self.supervisor.tick(now_us, events);
+        let until = now_us.saturating_add(u64::from(tick_us));
+        // Bounded: each iteration consumes one pending pulse.
+        while let Some((ch, t)) = self.earliest() {
+            if t >= until {
+                break;
+            }
+            let Some(pulse) = self.heads.get_mut(ch).and_then(Option::take) else {
+                break;
+            };
+            if let (Some(stream), Some(head)) = (self.streams.get_mut(ch), self.heads.get_mut(ch)) {
+                *head = stream.as_mut().and_then(Iterator::next);
+            }
+            let cmd = PulseCommand {
+                channel: ch as u8,
+                phase_width_us: pulse.pulse_width.us(),
+                amplitude_ma: pulse.amplitude.ma(),
+                interphase_gap_us: self.gaps.get(ch).copied().unwrap_or(T::zero()),
+                biphasic: true,
+            };
+            let duration = self.supervisor.duration_bound(&cmd);
+            match self.scheduler.place(t, duration) {
+                Ok(start) => {
+                    if let Some(p) = self.supervisor.submit(&cmd, start, events) {
+                        pulses(&p);
+                    }
+                }
+                Err(delay) => {
+                    let limit = f64::from(self.supervisor.limits().max_schedule_delay_us);
+                    events.event(&Event {
+                        t_us: t,
+                        channel: Some(ch as u8),
+                        reason: Reason::ScheduleDelayExceeded,
+                        requested: delay as f64,
+                        applied: 0.0,
+                        limit,
+                    });
+                }
+            }
+        }
+        enabled && self.supervisor.outputs_enabled()
+    }
+}
+
+/// Plays a whole pattern with a simulated clock: ticks of `tick_us` from 0 until the
+/// pattern's end, the watchdog fed at every tick (a live host link). Returns the
+/// supervisor's final state (its counters).
+pub fn play<T: Real>(
+    pattern: &Pattern<'_, T>,
+    limits: Limits,
+    tick_us: u32,
+    mut pulses: impl FnMut(&BiphasicPulse),
+    mut events: impl FnMut(&Event),
+) -> Result<Supervisor, PlayError> {
+    let mut s = Stimulator::new(pattern, limits)?;
+    let tick = u64::from(tick_us.max(1));
+    let mut now = 0u64;
+    while now < s.end().0 {
+        s.supervisor().feed(now);
+        s.tick(now, tick_us.max(1), &mut pulses, &mut events);
+        now += tick;
+    }
+    Ok(s.supervisor_ref().clone())
+}
