@@ -65,6 +65,38 @@ pub enum Error {
         /// The core's finding (its channel index is the pattern's channel order).
         error: PatternError,
     },
+    /// A limits file is not valid TOML of the expected form.
+    #[error("limits{}: {message}", fmt_origin(.origin))]
+    LimitsSyntax {
+        /// Where the text came from (a path), if known.
+        origin: Option<String>,
+        /// The parser's message.
+        message: String,
+    },
+    /// A limit is out of range.
+    #[error("limits{}: {message}", fmt_origin(.origin))]
+    LimitsValue {
+        /// Where the text came from (a path), if known.
+        origin: Option<String>,
+        /// Which key, its value and range.
+        message: String,
+    },
+    /// Device-form bytes were rejected.
+    #[error("device pattern{}: {message}", fmt_origin(.origin))]
+    Device {
+        /// Where the bytes came from (a path), if known.
+        origin: Option<String>,
+        /// Why.
+        message: String,
+    },
+    /// A pattern breaks the limits: every violation, one per line.
+    #[error("pattern{}: {} violation(s) of the limits:\n{}", fmt_origin(.origin), .violations.len(), .violations.join("\n"))]
+    Violations {
+        /// Where the pattern came from (a path), if known.
+        origin: Option<String>,
+        /// Each violation (channel, sample, value, limit).
+        violations: Vec<String>,
+    },
     /// A simulation setting is invalid.
     #[error("simulation: {0}")]
     Settings(String),
@@ -125,6 +157,10 @@ impl Error {
                 channel,
                 error,
             },
+            Error::LimitsSyntax { origin: None, message } => Error::LimitsSyntax { origin: p, message },
+            Error::LimitsValue { origin: None, message } => Error::LimitsValue { origin: p, message },
+            Error::Device { origin: None, message } => Error::Device { origin: p, message },
+            Error::Violations { origin: None, violations } => Error::Violations { origin: p, violations },
             other => other,
         }
     }

@@ -14,8 +14,10 @@
 
 pub mod error;
 pub mod io;
+pub mod limits;
 pub mod model;
 pub mod pattern;
 pub mod simulate;
+pub mod supervise;
 
 pub use error::{Error, Result};
