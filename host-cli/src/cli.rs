@@ -32,6 +32,12 @@ pub enum Command {
     Model(ModelCommand),
     /// Simulate the seated knee under a stimulation pattern.
     Simulate(SimulateArgs),
+    /// Stimulation patterns: check against limits, supervise, encode for the device.
+    #[command(subcommand)]
+    Pattern(PatternCommand),
+    /// Stimulation limits: print the defaults as an editable file.
+    #[command(subcommand)]
+    Limits(LimitsCommand),
 }
 
 /// `myostim model …`
@@ -95,4 +101,79 @@ pub struct SimulateArgs {
     /// Print the run's summary as JSON on standard output.
     #[arg(long)]
     pub json: bool,
+}
+
+/// `myostim pattern …`
+#[derive(Debug, Subcommand)]
+pub enum PatternCommand {
+    /// Check a pattern (JSON or device form) against limits; every violation is listed.
+    #[command(after_help = EXIT_CODES)]
+    Validate {
+        /// The pattern (JSON, or the device form written by `pattern encode`).
+        file: PathBuf,
+        /// Limits file (TOML); default: the built-in surface limits.
+        #[arg(long)]
+        limits: Option<PathBuf>,
+    },
+    /// Run the core's scheduler and safety supervisor over a pattern and write every
+    /// emitted pulse and every event.
+    #[command(after_help = EXIT_CODES)]
+    Supervise {
+        /// The pattern (JSON or device form).
+        file: PathBuf,
+        /// Limits file (TOML); default: the built-in surface limits.
+        #[arg(long)]
+        limits: Option<PathBuf>,
+        /// Where to write the pulses (CSV: t_us, channel, phase_width_us,
+        /// interphase_gap_us, amplitude_mA, charge_nC).
+        #[arg(long)]
+        out: PathBuf,
+        /// Where to write the events (CSV: t_us, channel, event, requested, applied,
+        /// limit, unit).
+        #[arg(long)]
+        events: Option<PathBuf>,
+        /// The player's tick (µs).
+        #[arg(long, default_value_t = 1000)]
+        tick_us: u32,
+        /// Print the run's summary as JSON on standard output.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Write the device form of a pattern (postcard, version byte, CRC-32).
+    #[command(after_help = EXIT_CODES)]
+    Encode {
+        /// The pattern (JSON).
+        file: PathBuf,
+        /// Limits to embed (TOML); the device plays within the stricter of these and
+        /// its own. Default: none embedded.
+        #[arg(long)]
+        limits: Option<PathBuf>,
+        /// Where to write the bytes.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Decode and validate the device form; print it as JSON.
+    #[command(after_help = EXIT_CODES)]
+    Decode {
+        /// The device-form file.
+        file: PathBuf,
+        /// Write the JSON here instead of standard output.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+}
+
+/// `myostim limits …`
+#[derive(Debug, Subcommand)]
+pub enum LimitsCommand {
+    /// Print limits as TOML: the built-in defaults, or a file's after its presets and
+    /// overrides are resolved.
+    Show {
+        /// A limits file to resolve; default: the built-in surface limits.
+        #[arg(long)]
+        limits: Option<PathBuf>,
+        /// Write to this file instead of standard output.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
 }

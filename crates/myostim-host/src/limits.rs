@@ -60,7 +60,10 @@ struct ChannelFile {
     train_break_ms: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     max_train_s: Option<f64>,
-    #[serde(rename = "max_charge_per_phase_uC", skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "max_charge_per_phase_uC",
+        skip_serializing_if = "Option::is_none"
+    )]
     max_charge_per_phase_uc: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     electrode_area_cm2: Option<f64>,
@@ -69,7 +72,10 @@ struct ChannelFile {
         skip_serializing_if = "Option::is_none"
     )]
     max_charge_density_uc_per_cm2: Option<f64>,
-    #[serde(rename = "max_amplitude_step_mA", skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "max_amplitude_step_mA",
+        skip_serializing_if = "Option::is_none"
+    )]
     max_amplitude_step_ma: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     max_width_step_us: Option<f64>,
@@ -97,31 +103,106 @@ struct Key {
 }
 
 const CHANNEL_KEYS: [Key; 14] = [
-    Key { file: "max_amplitude_mA", core: "max_amplitude_ua", scale: 1000.0 },
-    Key { file: "max_phase_width_us", core: "max_phase_width_us", scale: 1.0 },
-    Key { file: "min_frequency_Hz", core: "min_frequency_mhz", scale: 1000.0 },
-    Key { file: "max_frequency_Hz", core: "max_frequency_mhz", scale: 1000.0 },
-    Key { file: "min_interval_us", core: "min_interval_us", scale: 1.0 },
-    Key { file: "train_break_ms", core: "train_break_us", scale: 1000.0 },
-    Key { file: "max_train_s", core: "max_train_us", scale: 1.0e6 },
-    Key { file: "max_charge_per_phase_uC", core: "max_charge_per_phase_nc", scale: 1000.0 },
-    Key { file: "electrode_area_cm2", core: "electrode_area_mm2", scale: 100.0 },
-    Key { file: "max_charge_density_uC_per_cm2", core: "max_charge_density_nc_per_cm2", scale: 1000.0 },
-    Key { file: "max_amplitude_step_mA", core: "max_amplitude_step_ua", scale: 1000.0 },
-    Key { file: "max_width_step_us", core: "max_width_step_us", scale: 1.0 },
-    Key { file: "max_interphase_gap_us", core: "max_interphase_gap_us", scale: 1.0 },
-    Key { file: "max_on_time_per_s_ms", core: "max_on_time_per_s_us", scale: 1000.0 },
+    Key {
+        file: "max_amplitude_mA",
+        core: "max_amplitude_ua",
+        scale: 1000.0,
+    },
+    Key {
+        file: "max_phase_width_us",
+        core: "max_phase_width_us",
+        scale: 1.0,
+    },
+    Key {
+        file: "min_frequency_Hz",
+        core: "min_frequency_mhz",
+        scale: 1000.0,
+    },
+    Key {
+        file: "max_frequency_Hz",
+        core: "max_frequency_mhz",
+        scale: 1000.0,
+    },
+    Key {
+        file: "min_interval_us",
+        core: "min_interval_us",
+        scale: 1.0,
+    },
+    Key {
+        file: "train_break_ms",
+        core: "train_break_us",
+        scale: 1000.0,
+    },
+    Key {
+        file: "max_train_s",
+        core: "max_train_us",
+        scale: 1.0e6,
+    },
+    Key {
+        file: "max_charge_per_phase_uC",
+        core: "max_charge_per_phase_nc",
+        scale: 1000.0,
+    },
+    Key {
+        file: "electrode_area_cm2",
+        core: "electrode_area_mm2",
+        scale: 100.0,
+    },
+    Key {
+        file: "max_charge_density_uC_per_cm2",
+        core: "max_charge_density_nc_per_cm2",
+        scale: 1000.0,
+    },
+    Key {
+        file: "max_amplitude_step_mA",
+        core: "max_amplitude_step_ua",
+        scale: 1000.0,
+    },
+    Key {
+        file: "max_width_step_us",
+        core: "max_width_step_us",
+        scale: 1.0,
+    },
+    Key {
+        file: "max_interphase_gap_us",
+        core: "max_interphase_gap_us",
+        scale: 1.0,
+    },
+    Key {
+        file: "max_on_time_per_s_ms",
+        core: "max_on_time_per_s_us",
+        scale: 1000.0,
+    },
 ];
 
 const DEVICE_KEYS: [Key; 4] = [
-    Key { file: "channel_count", core: "channel_count", scale: 1.0 },
-    Key { file: "watchdog_timeout_ms", core: "watchdog_timeout_us", scale: 1000.0 },
-    Key { file: "min_channel_gap_us", core: "min_channel_gap_us", scale: 1.0 },
-    Key { file: "max_schedule_delay_us", core: "max_schedule_delay_us", scale: 1.0 },
+    Key {
+        file: "channel_count",
+        core: "channel_count",
+        scale: 1.0,
+    },
+    Key {
+        file: "watchdog_timeout_ms",
+        core: "watchdog_timeout_us",
+        scale: 1000.0,
+    },
+    Key {
+        file: "min_channel_gap_us",
+        core: "min_channel_gap_us",
+        scale: 1.0,
+    },
+    Key {
+        file: "max_schedule_delay_us",
+        core: "max_schedule_delay_us",
+        scale: 1.0,
+    },
 ];
 
 fn value_error(message: String) -> Error {
-    Error::LimitsValue { origin: None, message }
+    Error::LimitsValue {
+        origin: None,
+        message,
+    }
 }
 
 /// The file's value `v` (in the key's unit) as the core's integer.
@@ -194,9 +275,8 @@ impl ChannelFile {
             let key = &CHANNEL_KEYS[i];
             let n = to_int(table, key, v)?;
             let small = |n: u64| -> Result<u32> {
-                u32::try_from(n).map_err(|_| {
-                    value_error(format!("{table}.{} = {v}: too large", key.file))
-                })
+                u32::try_from(n)
+                    .map_err(|_| value_error(format!("{table}.{} = {v}: too large", key.file)))
             };
             match i {
                 0 => c.max_amplitude_ua = small(n)?,
@@ -356,24 +436,43 @@ mod tests {
         assert_eq!(l.channels[0].max_amplitude_ua, 60_000);
         assert_eq!(l.channels[7].max_amplitude_ua, 60_000);
         assert_eq!(l.channels[2].max_amplitude_ua, 15_500);
-        assert_eq!(l.channels[2].max_charge_per_phase_nc, ChannelLimits::IMPLANTED.max_charge_per_phase_nc);
+        assert_eq!(
+            l.channels[2].max_charge_per_phase_nc,
+            ChannelLimits::IMPLANTED.max_charge_per_phase_nc
+        );
         let back = from_toml(&to_toml(&l)).unwrap();
         assert_eq!(back, l);
     }
 
     #[test]
     fn errors_name_table_key_value_and_range() {
-        let e = from_toml("[channels.3]\nmax_phase_width_us = 421\n").unwrap_err().to_string();
-        assert!(e.contains("channels.3.max_phase_width_us = 421") && e.contains("[0, 420]"), "{e}");
-        let e = from_toml("[channels.default]\nmax_amplitude_mA = 131\n").unwrap_err().to_string();
-        assert!(e.contains("max_amplitude_mA = 131") && e.contains("130]"), "{e}");
-        let e = from_toml("[channels.0]\nmax_amplitude_mA = nan\n").unwrap_err().to_string();
+        let e = from_toml("[channels.3]\nmax_phase_width_us = 421\n")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("channels.3.max_phase_width_us = 421") && e.contains("[0, 420]"),
+            "{e}"
+        );
+        let e = from_toml("[channels.default]\nmax_amplitude_mA = 131\n")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("max_amplitude_mA = 131") && e.contains("130]"),
+            "{e}"
+        );
+        let e = from_toml("[channels.0]\nmax_amplitude_mA = nan\n")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("max_amplitude_mA = NaN"), "{e}");
         let e = from_toml("[channels.9]\n").unwrap_err().to_string();
         assert!(e.contains("channels.9"), "{e}");
-        let e = from_toml("[device]\nwatchdog = 3\n").unwrap_err().to_string();
+        let e = from_toml("[device]\nwatchdog = 3\n")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("watchdog"), "{e}");
-        let e = from_toml("[channels.1]\nkind = \"magic\"\n").unwrap_err().to_string();
+        let e = from_toml("[channels.1]\nkind = \"magic\"\n")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("magic"), "{e}");
     }
 }

@@ -9,7 +9,9 @@ use std::io::Write;
 
 use myostim_core::device::{self, DevicePattern};
 use myostim_core::pattern::{Channel, Pattern, Sample};
-use myostim_core::safety::{check_pattern, Event, Limits, Reason, Supervisor, Violation, MAX_CHANNELS};
+use myostim_core::safety::{
+    check_pattern, Event, Limits, Reason, Supervisor, Violation, MAX_CHANNELS,
+};
 use myostim_core::stim::BiphasicPulse;
 use myostim_core::stimulator::{self, PlayError};
 use myostim_core::units::{Current, Frequency, PulseWidth};
@@ -44,9 +46,15 @@ impl F32Pattern {
             .samples
             .iter()
             .zip(&self.trains)
-            .map(|(s, t)| Channel { samples: s, train: *t })
+            .map(|(s, t)| Channel {
+                samples: s,
+                train: *t,
+            })
             .collect();
-        f(&Pattern { channels: &channels, end: self.end })
+        f(&Pattern {
+            channels: &channels,
+            end: self.end,
+        })
     }
 }
 
@@ -80,7 +88,10 @@ pub fn validate(pattern: &StimPattern, limits: &Limits) -> Result<()> {
     if v.is_empty() {
         Ok(())
     } else {
-        Err(Error::Violations { origin: None, violations: v })
+        Err(Error::Violations {
+            origin: None,
+            violations: v,
+        })
     }
 }
 
@@ -104,13 +115,29 @@ pub fn supervise(pattern: &StimPattern, limits: &Limits, tick_us: u32) -> Result
     let mut pulses = Vec::new();
     let mut events = Vec::new();
     let supervisor = f
-        .with(|p| stimulator::play(p, *limits, tick_us, |x| pulses.push(*x), |e| events.push(*e)))
-        .map_err(|e: PlayError| Error::Violations { origin: None, violations: vec![e.to_string()] })?;
-    Ok(Supervised { pulses, events, supervisor })
+        .with(|p| {
+            stimulator::play(
+                p,
+                *limits,
+                tick_us,
+                |x| pulses.push(*x),
+                |e| events.push(*e),
+            )
+        })
+        .map_err(|e: PlayError| Error::Violations {
+            origin: None,
+            violations: vec![e.to_string()],
+        })?;
+    Ok(Supervised {
+        pulses,
+        events,
+        supervisor,
+    })
 }
 
 /// The CSV header of a pulse list.
-pub const PULSES_HEADER: &str = "t_us,channel,phase_width_us,interphase_gap_us,amplitude_mA,charge_nC";
+pub const PULSES_HEADER: &str =
+    "t_us,channel,phase_width_us,interphase_gap_us,amplitude_mA,charge_nC";
 /// The CSV header of an event list.
 pub const EVENTS_HEADER: &str = "t_us,channel,event,requested,applied,limit,unit";
 
@@ -175,10 +202,15 @@ pub fn encode(pattern: &StimPattern, limits: Option<&Limits>) -> Result<Vec<u8>>
     let f = F32Pattern::new(pattern);
     let dp = f
         .with(|p| DevicePattern::from_pattern(p, limits.copied()))
-        .map_err(|e| Error::Device { origin: None, message: e.to_string() })?;
+        .map_err(|e| Error::Device {
+            origin: None,
+            message: e.to_string(),
+        })?;
     let mut buf = vec![0u8; 64 + 32 * dp.samples.len() + 512];
-    let n = device::encode(&dp, &mut buf)
-        .map_err(|e| Error::Device { origin: None, message: e.to_string() })?;
+    let n = device::encode(&dp, &mut buf).map_err(|e| Error::Device {
+        origin: None,
+        message: e.to_string(),
+    })?;
     buf.truncate(n);
     Ok(buf)
 }
@@ -186,7 +218,10 @@ pub fn encode(pattern: &StimPattern, limits: Option<&Limits>) -> Result<Vec<u8>>
 /// Decodes and validates the device form. The channels are named `channel0`, … (the
 /// device form carries no muscle names); values are the `f32` the device holds.
 pub fn decode(bytes: &[u8]) -> Result<(StimPattern, Option<Limits>)> {
-    let dp = device::decode(bytes).map_err(|e| Error::Device { origin: None, message: e.to_string() })?;
+    let dp = device::decode(bytes).map_err(|e| Error::Device {
+        origin: None,
+        message: e.to_string(),
+    })?;
     let channels = dp
         .core_channels()
         .iter()
@@ -198,15 +233,20 @@ pub fn decode(bytes: &[u8]) -> Result<(StimPattern, Option<Limits>)> {
                 .iter()
                 .map(|s| Sample {
                     start: s.start,
-                    pulse_width: PulseWidth::new(f64::from(s.pulse_width.us())).unwrap_or(PulseWidth::zero()),
+                    pulse_width: PulseWidth::new(f64::from(s.pulse_width.us()))
+                        .unwrap_or(PulseWidth::zero()),
                     amplitude: Current::new(f64::from(s.amplitude.ma())).unwrap_or(Current::zero()),
-                    frequency: Frequency::new(f64::from(s.frequency.hz())).unwrap_or(Frequency::zero()),
+                    frequency: Frequency::new(f64::from(s.frequency.hz()))
+                        .unwrap_or(Frequency::zero()),
                 })
                 .collect(),
             train: c.train,
         })
         .collect();
-    let p = StimPattern { end: dp.end, channels };
+    let p = StimPattern {
+        end: dp.end,
+        channels,
+    };
     p.validate()?;
     Ok((p, dp.limits))
 }
@@ -242,9 +282,17 @@ mod tests {
         let r = supervise(&p, &Limits::default(), DEFAULT_TICK_US).unwrap();
         assert_eq!(r.pulses.len(), 60);
         // 40 mA ramps up in 10 mA steps over the first pulses (rate limit).
-        let amps: Vec<u32> = r.pulses.iter().take(5).map(|p| p.first.amplitude_ua).collect();
+        let amps: Vec<u32> = r
+            .pulses
+            .iter()
+            .take(5)
+            .map(|p| p.first.amplitude_ua)
+            .collect();
         assert_eq!(amps, vec![10_000, 20_000, 30_000, 40_000, 40_000]);
-        assert!(r.pulses.iter().all(|p| p.is_balanced() && p.first.width_us <= 420));
+        assert!(r
+            .pulses
+            .iter()
+            .all(|p| p.is_balanced() && p.first.width_us <= 420));
         assert_eq!(r.supervisor.count(Some(0), Reason::AmplitudeRateLimited), 3);
     }
 
@@ -256,7 +304,7 @@ mod tests {
         assert_eq!(l, Some(Limits::default()));
         assert_eq!(q.end, p.end);
         assert_eq!(q.channels[0].samples, p.channels[0].samples); // values exact in f32
-        // Same pulses from either form.
+                                                                  // Same pulses from either form.
         let a = supervise(&p, &Limits::default(), 1000).unwrap().pulses;
         let b = supervise(&q, &Limits::default(), 1000).unwrap().pulses;
         assert_eq!(a, b);
@@ -270,8 +318,12 @@ mod tests {
         let p = StimPattern::from_json(text).unwrap();
         let v = violations(&p, &Limits::default());
         assert_eq!(v.len(), 2, "{v:?}"); // 120 mA and 150 Hz (charge 120 mA × 300 µs = 36 µC is within 42)
-        assert!(v.iter().any(|s| s.contains("sample 0") && s.contains("amplitude 120")));
-        assert!(v.iter().any(|s| s.contains("sample 1") && s.contains("frequency 150")));
+        assert!(v
+            .iter()
+            .any(|s| s.contains("sample 0") && s.contains("amplitude 120")));
+        assert!(v
+            .iter()
+            .any(|s| s.contains("sample 1") && s.contains("frequency 150")));
         assert!(supervise(&p, &Limits::default(), 1000).is_err());
     }
 }

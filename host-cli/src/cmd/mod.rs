@@ -1,6 +1,8 @@
 //! One file per subcommand.
 
+mod limits;
 mod model;
+mod pattern;
 mod simulate;
 
 use crate::cli::{Cli, Command};
@@ -10,5 +12,7 @@ pub fn run(cli: &Cli) -> anyhow::Result<()> {
     match &cli.command {
         Command::Model(m) => model::run(m),
         Command::Simulate(args) => simulate::run(args, cli.quiet),
+        Command::Pattern(p) => pattern::run(p, cli.quiet),
+        Command::Limits(l) => limits::run(l),
     }
 }

@@ -1,0 +1,21 @@
+//! `myostim limits show`.
+
+use anyhow::Result;
+
+use crate::cli::LimitsCommand;
+
+pub fn run(cmd: &LimitsCommand) -> Result<()> {
+    match cmd {
+        LimitsCommand::Show { limits, out } => {
+            let l = myostim_host::limits::load(limits.as_deref())?;
+            let text = myostim_host::limits::to_toml(&l);
+            match out {
+                Some(path) => {
+                    myostim_host::io::write_atomic(path, |w| w.write_all(text.as_bytes()))?
+                }
+                None => print!("{text}"),
+            }
+            Ok(())
+        }
+    }
+}

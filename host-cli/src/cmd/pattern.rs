@@ -1,0 +1,125 @@
+//! `myostim pattern validate | supervise | encode | decode`.
+
+use std::path::Path;
+
+use anyhow::{Context, Result};
+use myostim_core::safety::Limits;
+use myostim_host::pattern::StimPattern;
+use myostim_host::supervise;
+
+use crate::cli::PatternCommand;
+
+/// The limits file's (or the defaults'), tightened by the ones a device-form pattern
+/// carries.
+fn limits_for(file: Option<&Path>, embedded: Option<Limits>) -> Result<Limits> {
+    let l = myostim_host::limits::load(file)?;
+    Ok(match embedded {
+        Some(e) => l.tighten(&e),
+        None => l,
+    })
+}
+
+pub fn run(cmd: &PatternCommand, quiet: bool) -> Result<()> {
+    match cmd {
+        PatternCommand::Validate { file, limits } => {
+            let (p, embedded) = supervise::load_any(file)?;
+            let l = limits_for(limits.as_deref(), embedded)?;
+            supervise::validate(&p, &l).map_err(|e| e.with_origin(file))?;
+            if !quiet {
+                println!(
+                    "{}: valid ({} channels, {} s) within the limits",
+                    file.display(),
+                    p.channels.len(),
+                    p.duration_s()
+                );
+            }
+            Ok(())
+        }
+        PatternCommand::Supervise {
+            file,
+            limits,
+            out,
+            events,
+            tick_us,
+            json,
+        } => {
+            let (p, embedded) = supervise::load_any(file)?;
+            let l = limits_for(limits.as_deref(), embedded)?;
+            let r = supervise::supervise(&p, &l, *tick_us).map_err(|e| e.with_origin(file))?;
+            myostim_host::io::write_atomic(out, |w| supervise::write_pulses_csv(&r.pulses, w))?;
+            if let Some(ev) = events {
+                myostim_host::io::write_atomic(ev, |w| supervise::write_events_csv(&r.events, w))?;
+            }
+            let counts = supervise::counts(&r.supervisor);
+            if *json {
+                let c: Vec<_> = counts
+                    .iter()
+                    .map(|(ch, reason, n)| {
+                        serde_json::json!({"channel": ch, "event": reason.name(), "count": n})
+                    })
+                    .collect();
+                let v = serde_json::json!({
+                    "pulses": r.pulses.len(),
+                    "events": r.events.len(),
+                    "counts": c,
+                });
+                println!(
+                    "{}",
+                    serde_json::to_string(&v).context("cannot format the summary")?
+                );
+            } else if !quiet {
+                println!(
+                    "{} pulses emitted, {} events ({})",
+                    r.pulses.len(),
+                    r.events.len(),
+                    if counts.is_empty() {
+                        "none".to_string()
+                    } else {
+                        counts
+                            .iter()
+                            .map(|(ch, reason, n)| match ch {
+                                Some(c) => format!("channel {c} {}: {n}", reason.name()),
+                                None => format!("device {}: {n}", reason.name()),
+                            })
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    }
+                );
+                println!("wrote {}", out.display());
+                if let Some(ev) = events {
+                    println!("wrote {}", ev.display());
+                }
+            }
+            Ok(())
+        }
+        PatternCommand::Encode { file, limits, out } => {
+            let p = StimPattern::load(file)?;
+            let l = match limits {
+                Some(path) => Some(myostim_host::limits::load(Some(path))?),
+                None => None,
+            };
+            if let Some(l) = &l {
+                supervise::validate(&p, l).map_err(|e| e.with_origin(file))?;
+            }
+            let bytes = supervise::encode(&p, l.as_ref()).map_err(|e| e.with_origin(file))?;
+            myostim_host::io::write_atomic(out, |w| w.write_all(&bytes))?;
+            if !quiet {
+                println!("wrote {} ({} bytes)", out.display(), bytes.len());
+            }
+            Ok(())
+        }
+        PatternCommand::Decode { file, out } => {
+            let bytes =
+                std::fs::read(file).with_context(|| format!("cannot read {}", file.display()))?;
+            let (p, _limits) = supervise::decode(&bytes).map_err(|e| e.with_origin(file))?;
+            let text = p.to_json();
+            match out {
+                Some(path) => {
+                    myostim_host::io::write_atomic(path, |w| w.write_all(text.as_bytes()))?
+                }
+                None => print!("{text}"),
+            }
+            Ok(())
+        }
+    }
+}
