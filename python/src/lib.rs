@@ -2,6 +2,10 @@
 //! and Python values to the host's types and back, and turns the host's errors into
 //! myostim's exception classes; it computes nothing itself.
 
+mod errors;
+
+use errors::{to_py, PatternError};
+
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
@@ -9,55 +13,10 @@ use myostim_core::knee::KneeParams;
 use myostim_core::pattern::TrainShape;
 use myostim_host::pattern::{ChannelArrays, StimPattern};
 use myostim_host::simulate::{simulate_knee_in, SimOptions, Trajectory};
-use myostim_host::Error;
 use numpy::{AllowTypeChange, PyArray1, PyArrayLike1};
-use pyo3::create_exception;
-use pyo3::exceptions::{PyException, PyValueError};
+use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyMapping};
-
-create_exception!(
-    _native,
-    MyostimError,
-    PyException,
-    "Base class of myostim's errors."
-);
-create_exception!(
-    _native,
-    ModelError,
-    MyostimError,
-    "An invalid model (file or parameter)."
-);
-create_exception!(
-    _native,
-    PatternError,
-    MyostimError,
-    "An invalid stimulation pattern."
-);
-create_exception!(
-    _native,
-    SimulationError,
-    MyostimError,
-    "A simulation that could not run or diverged."
-);
-create_exception!(
-    _native,
-    FileError,
-    MyostimError,
-    "A file that could not be read or written."
-);
-
-fn to_py(e: Error) -> PyErr {
-    let msg = e.to_string();
-    match e {
-        Error::Io { .. } => FileError::new_err(msg),
-        Error::ModelSyntax { .. } | Error::ModelValue { .. } => ModelError::new_err(msg),
-        Error::PatternSyntax { .. } | Error::PatternValue { .. } | Error::PatternCore { .. } => {
-            PatternError::new_err(msg)
-        }
-        Error::Settings(_) | Error::Simulation(_) => SimulationError::new_err(msg),
-    }
-}
 
 /// The seated knee model (quadriceps, hamstrings, shank; MODELS.md M1).
 #[pyclass(module = "myostim._native", frozen)]
@@ -356,14 +315,9 @@ impl Pattern {
 /// The native module.
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    let py = m.py();
     m.add_class::<KneeModel>()?;
     m.add_class::<Pattern>()?;
-    m.add("MyostimError", py.get_type::<MyostimError>())?;
-    m.add("ModelError", py.get_type::<ModelError>())?;
-    m.add("PatternError", py.get_type::<PatternError>())?;
-    m.add("SimulationError", py.get_type::<SimulationError>())?;
-    m.add("FileError", py.get_type::<FileError>())?;
+    errors::register(m)?;
     m.add(
         "PULSE_WIDTH_CEILING_US",
         myostim_core::units::PULSE_WIDTH_CEILING_US,

@@ -103,6 +103,39 @@ pub enum Error {
     /// The simulation refused to start or stopped.
     #[error("simulation: {0}")]
     Simulation(SimError),
+    /// A CSV or OpenSim table (recording, activation or length history) is malformed;
+    /// the message names the line, the column and the value.
+    #[error("table{}: {message}", fmt_origin(.origin))]
+    Table {
+        /// Where the table came from (a path), if known.
+        origin: Option<String>,
+        /// What is wrong and where.
+        message: String,
+    },
+    /// A muscle-model setting or input (Hill, Ding, activation, fatigue) is invalid.
+    #[error("muscle model: {0}")]
+    Muscle(String),
+    /// An inversion request is invalid (the unreachable parts of a valid request are
+    /// reported in its result, not as an error).
+    #[error("inversion: {0}")]
+    Inversion(String),
+    /// A synthesis request is invalid (non-convergence is a status, not an error).
+    #[error("synthesis: {0}")]
+    Synthesis(String),
+    /// Identification cannot determine a parameter from the data, or its data are invalid.
+    #[error("identification: {0}")]
+    Identification(String),
+    /// A co-actuation request or dataset is invalid.
+    #[error("co-actuation: {0}")]
+    Coactuation(String),
+    /// A recording (MCAP) cannot be written or read.
+    #[error("recording{}: {message}", fmt_origin(.origin))]
+    Recording {
+        /// Where the recording came from (a path), if known.
+        origin: Option<String>,
+        /// What is wrong.
+        message: String,
+    },
 }
 
 /// The core's message with its channel index replaced by the channel's name.
@@ -157,10 +190,33 @@ impl Error {
                 channel,
                 error,
             },
-            Error::LimitsSyntax { origin: None, message } => Error::LimitsSyntax { origin: p, message },
-            Error::LimitsValue { origin: None, message } => Error::LimitsValue { origin: p, message },
-            Error::Device { origin: None, message } => Error::Device { origin: p, message },
-            Error::Violations { origin: None, violations } => Error::Violations { origin: p, violations },
+            Error::LimitsSyntax {
+                origin: None,
+                message,
+            } => Error::LimitsSyntax { origin: p, message },
+            Error::LimitsValue {
+                origin: None,
+                message,
+            } => Error::LimitsValue { origin: p, message },
+            Error::Device {
+                origin: None,
+                message,
+            } => Error::Device { origin: p, message },
+            Error::Violations {
+                origin: None,
+                violations,
+            } => Error::Violations {
+                origin: p,
+                violations,
+            },
+            Error::Table {
+                origin: None,
+                message,
+            } => Error::Table { origin: p, message },
+            Error::Recording {
+                origin: None,
+                message,
+            } => Error::Recording { origin: p, message },
             other => other,
         }
     }

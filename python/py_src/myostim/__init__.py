@@ -19,6 +19,16 @@ True
 
 from myostim._native import (
     PULSE_WIDTH_CEILING_US,
+    LimitsError,
+    DeviceError,
+    ViolationError,
+    TableError,
+    MuscleError,
+    InversionError,
+    SynthesisError,
+    IdentificationError,
+    CoactuationError,
+    RecordingError,
     FileError,
     KneeModel,
     ModelError,
@@ -31,6 +41,16 @@ from myostim._native import (
 
 __all__ = [
     "PULSE_WIDTH_CEILING_US",
+    "LimitsError",
+    "DeviceError",
+    "ViolationError",
+    "TableError",
+    "MuscleError",
+    "InversionError",
+    "SynthesisError",
+    "IdentificationError",
+    "CoactuationError",
+    "RecordingError",
     "FileError",
     "KneeModel",
     "ModelError",

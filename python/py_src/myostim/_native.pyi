@@ -25,6 +25,36 @@ class SimulationError(MyostimError):
 class FileError(MyostimError):
     """A file that could not be read or written."""
 
+class LimitsError(MyostimError):
+    """An invalid limits file or limit value."""
+
+class DeviceError(PatternError):
+    """Device-form bytes that were rejected (version, CRC, content)."""
+
+class ViolationError(PatternError):
+    """A pattern that breaks the safety limits; the message lists every violation."""
+
+class TableError(MyostimError):
+    """A malformed CSV or OpenSim table (line, column, value)."""
+
+class MuscleError(MyostimError):
+    """An invalid muscle-model setting or input."""
+
+class InversionError(MyostimError):
+    """An invalid inversion request."""
+
+class SynthesisError(MyostimError):
+    """An invalid synthesis request."""
+
+class IdentificationError(MyostimError):
+    """Data that cannot determine a model parameter, or invalid data."""
+
+class CoactuationError(MyostimError):
+    """An invalid co-actuation request or dataset."""
+
+class RecordingError(MyostimError):
+    """A recording (MCAP) that cannot be written or read."""
+
 _Values = Union[float, Sequence[float], npt.NDArray[np.floating]]
 
 class Pattern:
