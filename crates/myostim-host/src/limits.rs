@@ -405,6 +405,55 @@ pub fn to_toml(limits: &Limits) -> String {
     )
 }
 
+/// The channel presets a limits file's `kind` (and [`preset_limits`]) can name.
+pub const PRESETS: [&str; 2] = ["surface", "implanted"];
+
+/// The default limits with every channel set to one preset (`"surface"` gives
+/// [`Limits::default`]).
+pub fn preset_limits(kind: &str) -> Result<Limits> {
+    let channel = match kind {
+        "surface" => ChannelLimits::SURFACE,
+        "implanted" => ChannelLimits::IMPLANTED,
+        other => {
+            return Err(value_error(format!(
+                "preset '{other}': expected {}",
+                PRESETS.map(|p| format!("'{p}'")).join(" or ")
+            )))
+        }
+    };
+    Ok(Limits {
+        channels: [channel; MAX_CHANNELS],
+        ..Limits::default()
+    })
+}
+
+/// One channel's limits as (file key, value in the key's unit), in file order:
+/// `max_amplitude_mA`, `max_phase_width_us`, … (the `[channels.*]` keys).
+pub fn channel_values(c: &ChannelLimits) -> Vec<(&'static str, f64)> {
+    let f = ChannelFile::from_limits(c);
+    CHANNEL_KEYS
+        .iter()
+        .zip(f.values())
+        .map(|(k, v)| (k.file, v.unwrap_or(f64::NAN)))
+        .collect()
+}
+
+/// The device-wide limits as (file key, value in the key's unit): `channel_count`,
+/// `watchdog_timeout_ms`, `min_channel_gap_us`, `max_schedule_delay_us`.
+pub fn device_values(l: &Limits) -> Vec<(&'static str, f64)> {
+    let values = [
+        f64::from(l.channel_count),
+        f64::from(l.watchdog_timeout_us),
+        f64::from(l.min_channel_gap_us),
+        f64::from(l.max_schedule_delay_us),
+    ];
+    DEVICE_KEYS
+        .iter()
+        .zip(values)
+        .map(|(k, v)| (k.file, v / k.scale))
+        .collect()
+}
+
 /// Loads limits: `None` gives the defaults (surface electrodes).
 pub fn load(path: Option<&std::path::Path>) -> Result<Limits> {
     match path {
@@ -442,6 +491,33 @@ mod tests {
         );
         let back = from_toml(&to_toml(&l)).unwrap();
         assert_eq!(back, l);
+    }
+
+    #[test]
+    fn presets_and_values_in_file_units() {
+        assert_eq!(preset_limits("surface").unwrap(), Limits::default());
+        let l = preset_limits("implanted").unwrap();
+        assert!(l.channels.iter().all(|c| *c == ChannelLimits::IMPLANTED));
+        assert_eq!(
+            l,
+            from_toml("[channels.default]\nkind = \"implanted\"\n").unwrap()
+        );
+        let e = preset_limits("magic").unwrap_err().to_string();
+        assert!(e.contains("'magic'") && e.contains("'implanted'"), "{e}");
+        let v = channel_values(&ChannelLimits::SURFACE);
+        assert_eq!(v.len(), CHANNEL_KEYS.len());
+        assert_eq!(v[0], ("max_amplitude_mA", 100.0));
+        assert!(v.contains(&("max_charge_per_phase_uC", 42.0)));
+        assert!(v.contains(&("electrode_area_cm2", 25.0)));
+        let d = device_values(&Limits::default());
+        assert_eq!(d[0], ("channel_count", f64::from(Limits::default().channel_count)));
+        assert_eq!(
+            d[1],
+            (
+                "watchdog_timeout_ms",
+                f64::from(Limits::default().watchdog_timeout_us) / 1000.0
+            )
+        );
     }
 
     #[test]

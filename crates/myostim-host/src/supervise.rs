@@ -58,17 +58,42 @@ impl F32Pattern {
     }
 }
 
-/// Every way the pattern breaks the limits (empty: it may be played), with the
-/// channel named by its muscle.
-pub fn violations(pattern: &StimPattern, limits: &Limits) -> Vec<String> {
+/// One way a pattern breaks the limits, with its channel's muscle and its message.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NamedViolation {
+    /// The core's finding (channel index, sample index, kind, value and limit in the
+    /// kind's unit, [`myostim_core::safety::ViolationKind::unit`]).
+    pub violation: Violation,
+    /// The muscle of the violation's channel (`None` if the pattern has no such
+    /// channel, e.g. for an empty pattern).
+    pub muscle: Option<String>,
+    /// The message `violations` lists (channel, sample, value, limit).
+    pub message: String,
+}
+
+/// Every way the pattern breaks the limits (empty: it may be played), structured.
+pub fn check(pattern: &StimPattern, limits: &Limits) -> Vec<NamedViolation> {
     let f = F32Pattern::new(pattern);
     let mut out = Vec::new();
     f.with(|p| {
         check_pattern(p, limits, |v: Violation| {
-            out.push(name_channel(&v.to_string(), v.channel, pattern));
+            out.push(NamedViolation {
+                violation: v,
+                muscle: pattern.channels.get(v.channel).map(|c| c.muscle.clone()),
+                message: name_channel(&v.to_string(), v.channel, pattern),
+            });
         });
     });
     out
+}
+
+/// Every way the pattern breaks the limits (empty: it may be played), with the
+/// channel named by its muscle.
+pub fn violations(pattern: &StimPattern, limits: &Limits) -> Vec<String> {
+    check(pattern, limits)
+        .into_iter()
+        .map(|v| v.message)
+        .collect()
 }
 
 fn name_channel(text: &str, channel: usize, pattern: &StimPattern) -> String {
@@ -247,7 +272,12 @@ pub fn decode(bytes: &[u8]) -> Result<(StimPattern, Option<Limits>)> {
         end: dp.end,
         channels,
     };
-    p.validate()?;
+    // Bytes that pass the core's checks but not the host's are still device bytes
+    // rejected whole.
+    p.validate().map_err(|e| Error::Device {
+        origin: None,
+        message: e.to_string(),
+    })?;
     Ok((p, dp.limits))
 }
 
@@ -325,5 +355,27 @@ mod tests {
             .iter()
             .any(|s| s.contains("sample 1") && s.contains("frequency 150")));
         assert!(supervise(&p, &Limits::default(), 1000).is_err());
+        let c = check(&p, &Limits::default());
+        let found: Vec<_> = c
+            .iter()
+            .map(|n| {
+                (
+                    n.violation.channel,
+                    n.violation.sample,
+                    n.violation.kind.name(),
+                    n.violation.value,
+                    n.violation.limit,
+                    n.muscle.as_deref(),
+                )
+            })
+            .collect();
+        assert_eq!(
+            found,
+            vec![
+                (0, Some(0), "amplitude", 120.0, 100.0, Some("quadriceps")),
+                (0, Some(1), "frequency_high", 150.0, 100.0, Some("quadriceps")),
+            ]
+        );
+        assert_eq!(c.iter().map(|n| n.message.clone()).collect::<Vec<_>>(), v);
     }
 }
