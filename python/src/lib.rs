@@ -3,6 +3,7 @@
 //! myostim's exception classes; it computes nothing itself.
 
 mod errors;
+mod safety;
 
 use errors::{to_py, PatternError};
 
@@ -16,7 +17,7 @@ use myostim_host::simulate::{simulate_knee_in, SimOptions, Trajectory};
 use numpy::{AllowTypeChange, PyArray1, PyArrayLike1};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyMapping};
+use pyo3::types::{PyBytes, PyDict, PyMapping};
 
 /// The seated knee model (quadriceps, hamstrings, shank; MODELS.md M1).
 #[pyclass(module = "myostim._native", frozen)]
@@ -259,6 +260,34 @@ impl Pattern {
         self.inner.save(&path).map_err(to_py)
     }
 
+    /// The device form (bytes: version byte, postcard, CRC-32), with `limits` embedded
+    /// when given (the device then plays within the stricter of those and its own; the
+    /// pattern must meet them, else `ViolationError` lists every violation).
+    #[pyo3(signature = (limits=None))]
+    fn encode<'py>(
+        &self,
+        py: Python<'py>,
+        limits: Option<&safety::PyLimits>,
+    ) -> PyResult<Bound<'py, PyBytes>> {
+        let l = limits.map(|l| l.inner);
+        if let Some(l) = &l {
+            myostim_host::supervise::validate(&self.inner, l).map_err(to_py)?;
+        }
+        let bytes = myostim_host::supervise::encode(&self.inner, l.as_ref()).map_err(to_py)?;
+        Ok(PyBytes::new(py, &bytes))
+    }
+
+    /// A pattern from its device form; anything malformed (version, CRC, length,
+    /// content) raises `DeviceError`. The channels are named `channel0`, `channel1`, …
+    /// (the device form carries no muscle names), the values are the `f32` the device
+    /// holds.
+    #[staticmethod]
+    fn decode(data: &[u8]) -> PyResult<Self> {
+        myostim_host::supervise::decode(data)
+            .map(|(inner, _limits)| Pattern { inner })
+            .map_err(to_py)
+    }
+
     /// The duration (s).
     #[getter]
     fn duration_s(&self) -> f64 {
@@ -318,6 +347,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<KneeModel>()?;
     m.add_class::<Pattern>()?;
     errors::register(m)?;
+    safety::register(m)?;
     m.add(
         "PULSE_WIDTH_CEILING_US",
         myostim_core::units::PULSE_WIDTH_CEILING_US,

@@ -5,7 +5,13 @@ The seated knee moved by electrically stimulated quadriceps and hamstrings
 simulation. Everything is computed by the Rust core; this package converts.
 
 Units: time in s, angles in degrees in results (rad in model files), forces in N,
-torques in N·m, pulse width in µs, amplitude in mA, frequency in Hz.
+torques in N·m, pulse width in µs, amplitude in mA, frequency in Hz; supervised pulses
+and events in µs, mA and nC (the unit is in every column name).
+
+Stimulation safety: ``Limits`` (defaults, presets, TOML files), ``validate`` (every
+violation of a pattern), ``supervise`` (the core's scheduler and safety supervisor run
+over a pattern: every emitted pulse and every event), ``Pattern.encode``/``decode``
+(the device form).
 
 >>> import myostim
 >>> model = myostim.KneeModel.default()
@@ -18,7 +24,11 @@ True
 """
 
 from myostim._native import (
+    MAX_CHANNELS,
     PULSE_WIDTH_CEILING_US,
+    Limits,
+    supervise,
+    validate,
     LimitsError,
     DeviceError,
     ViolationError,
@@ -40,7 +50,11 @@ from myostim._native import (
 )
 
 __all__ = [
+    "MAX_CHANNELS",
     "PULSE_WIDTH_CEILING_US",
+    "Limits",
+    "supervise",
+    "validate",
     "LimitsError",
     "DeviceError",
     "ViolationError",
