@@ -299,10 +299,14 @@ impl ChannelFile {
     }
 }
 
-/// Words for a core limit error in the file's terms (table, key, unit).
-fn describe(e: &LimitError) -> String {
+/// Words for a core limit error in the file's terms (table, key, unit); `table` names
+/// the channel table the value came from (default: the channel's own).
+fn describe(e: &LimitError, table: Option<&str>) -> String {
     let (table, keys): (String, &[Key]) = match e.channel {
-        Some(c) => (format!("channels.{c}"), &CHANNEL_KEYS),
+        Some(c) => (
+            table.map_or_else(|| format!("channels.{c}"), str::to_string),
+            &CHANNEL_KEYS,
+        ),
         None => ("device".into(), &DEVICE_KEYS),
     };
     match keys.iter().find(|k| k.core == e.field) {
@@ -342,10 +346,23 @@ pub fn from_toml(text: &str) -> Result<Limits> {
             _ => limits.max_schedule_delay_us = u32::try_from(n).map_err(|_| big())?,
         }
     }
+    // The device values first, then each table as written, so that an error names the
+    // table its value came from (`channels.default`, not the channel it reached).
+    let probe = |channel: ChannelLimits, table: Option<&str>| -> Result<()> {
+        Limits {
+            channels: [channel; MAX_CHANNELS],
+            ..limits
+        }
+        .check()
+        .map_err(|e| value_error(describe(&e, table)))
+    };
+    probe(ChannelLimits::SURFACE, None)?;
     let default = match file.channels.get("default") {
         Some(c) => {
             let base = preset(c.kind.as_deref().unwrap_or("surface"), "channels.default")?;
-            c.apply("channels.default", base)?
+            let d = c.apply("channels.default", base)?;
+            probe(d, Some("channels.default"))?;
+            d
         }
         None => ChannelLimits::SURFACE,
     };
@@ -369,9 +386,11 @@ pub fn from_toml(text: &str) -> Result<Limits> {
             Some(k) => preset(k, &table)?,
             None => default,
         };
-        limits.channels[idx] = c.apply(&table, base)?;
+        let resolved = c.apply(&table, base)?;
+        probe(resolved, Some(&table))?;
+        limits.channels[idx] = resolved;
     }
-    limits.check().map_err(|e| value_error(describe(&e)))?;
+    limits.check().map_err(|e| value_error(describe(&e, None)))?;
     Ok(limits)
 }
 
@@ -533,9 +552,23 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(
-            e.contains("max_amplitude_mA = 131") && e.contains("130]"),
+            e.contains("channels.default.max_amplitude_mA = 131") && e.contains("130]"),
             "{e}"
         );
+        // A channel that inherits a bad default names the default, where it was written;
+        // a value inherited from a preset is fine until the channel's own key breaks it.
+        let e = from_toml("[channels.default]\nmax_width_step_us = 0\n[channels.4]\nmax_amplitude_mA = 10\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("channels.default.max_width_step_us = 0"), "{e}");
+        let e = from_toml("[channels.default]\nkind = \"implanted\"\n[channels.4]\nmax_amplitude_step_mA = 0\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("channels.4.max_amplitude_step_mA = 0"), "{e}");
+        let e = from_toml("[device]\nwatchdog_timeout_ms = 0.5\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("device.watchdog_timeout_ms = 0.5"), "{e}");
         let e = from_toml("[channels.0]\nmax_amplitude_mA = nan\n")
             .unwrap_err()
             .to_string();
