@@ -120,7 +120,10 @@ fn s(p: &Path) -> &str {
 fn run_ok(args: &[&str]) -> Run {
     let r = run(args);
     assert_eq!(r.code, Some(0), "myostim {args:?} failed: {r:#?}");
-    assert!(r.stderr.is_empty(), "myostim {args:?} wrote to stderr: {r:#?}");
+    assert!(
+        r.stderr.is_empty(),
+        "myostim {args:?} wrote to stderr: {r:#?}"
+    );
     r
 }
 
@@ -165,7 +168,10 @@ fn supervise_texts(scratch: &Scratch, pattern: &Path, limits: Option<&Path>) -> 
     args.extend(["--out", s(&p), "--events", s(&e)]);
     let r = run_ok(&args);
     assert!(r.stdout.contains("pulses emitted"), "{}", r.stdout);
-    let texts = (fs::read_to_string(&p).unwrap(), fs::read_to_string(&e).unwrap());
+    let texts = (
+        fs::read_to_string(&p).unwrap(),
+        fs::read_to_string(&e).unwrap(),
+    );
     scratch.clear_out();
     texts
 }
@@ -247,11 +253,12 @@ fn validate_applies_the_limits_file() {
     assert_fails(
         &sc,
         &["pattern", "validate", s(&case), "--limits", s(&narrow)],
-        &[
-            "channel 0 ('quadriceps'), sample 0: amplitude 40 mA breaks the limit of 35 mA",
-        ],
+        &["channel 0 ('quadriceps'), sample 0: amplitude 40 mA breaks the limit of 35 mA"],
     );
-    let implanted = sc.write_input("implanted.toml", "[channels.default]\nkind = \"implanted\"\n");
+    let implanted = sc.write_input(
+        "implanted.toml",
+        "[channels.default]\nkind = \"implanted\"\n",
+    );
     assert_fails(
         &sc,
         &["pattern", "validate", s(&case), "--limits", s(&implanted)],
@@ -291,11 +298,16 @@ fn supervise_applies_the_limits_file() {
     assert_ne!(with, without, "the limits file changed nothing");
     // The case's limits cap duty and train length; the defaults do not trip them.
     assert!(with_events.contains("duty_exceeded") && with_events.contains("train_too_long"));
-    assert!(!without_events.contains("duty_exceeded") && !without_events.contains("train_too_long"));
+    assert!(
+        !without_events.contains("duty_exceeded") && !without_events.contains("train_too_long")
+    );
     assert!(with.lines().count() < without.lines().count());
     // A smaller amplitude step makes a longer ramp: 40 mA in 5 mA steps.
     let ramp = golden_dir().join("quadriceps_ramp_20hz.json");
-    let step = sc.write_input("step.toml", "[channels.default]\nmax_amplitude_step_mA = 5\n");
+    let step = sc.write_input(
+        "step.toml",
+        "[channels.default]\nmax_amplitude_step_mA = 5\n",
+    );
     let (pulses, events) = supervise_texts(&sc, &ramp, Some(&step));
     let amps: Vec<&str> = pulses
         .lines()
@@ -307,7 +319,11 @@ fn supervise_applies_the_limits_file() {
         amps,
         ["5.000", "10.000", "15.000", "20.000", "25.000", "30.000", "35.000", "40.000", "40.000"]
     );
-    assert_eq!(events.matches("amplitude_rate_limited").count(), 7, "{events}");
+    assert_eq!(
+        events.matches("amplitude_rate_limited").count(),
+        7,
+        "{events}"
+    );
 }
 
 #[test]
@@ -334,7 +350,10 @@ fn supervise_json_summary_counts_what_it_wrote() {
     let counts = v["counts"].as_array().unwrap();
     for c in counts {
         // A device-wide event has a null channel in JSON, an empty one in the CSV.
-        let ch = c["channel"].as_u64().map(|c| c.to_string()).unwrap_or_default();
+        let ch = c["channel"]
+            .as_u64()
+            .map(|c| c.to_string())
+            .unwrap_or_default();
         let ev = c["event"].as_str().unwrap();
         let n = events_text
             .lines()
@@ -347,10 +366,16 @@ fn supervise_json_summary_counts_what_it_wrote() {
         assert_eq!(c["count"], n, "{c}");
     }
     assert_eq!(
-        counts.iter().map(|c| c["count"].as_u64().unwrap()).sum::<u64>(),
+        counts
+            .iter()
+            .map(|c| c["count"].as_u64().unwrap())
+            .sum::<u64>(),
         events_text.lines().count() as u64 - 1
     );
-    assert_eq!(fs::read_to_string(&out).unwrap(), golden(&case, "pulses.csv"));
+    assert_eq!(
+        fs::read_to_string(&out).unwrap(),
+        golden(&case, "pulses.csv")
+    );
 }
 
 #[test]
@@ -360,7 +385,15 @@ fn supervise_refuses_a_pattern_over_the_limits_and_writes_nothing() {
     let (p, e) = (sc.out("p.csv"), sc.out("e.csv"));
     let r = assert_fails(
         &sc,
-        &["pattern", "supervise", s(&pat), "--out", s(&p), "--events", s(&e)],
+        &[
+            "pattern",
+            "supervise",
+            s(&pat),
+            "--out",
+            s(&p),
+            "--events",
+            s(&e),
+        ],
         &["3 violation(s)"],
     );
     for line in OVER_LIMITS_LINES {
@@ -379,7 +412,11 @@ fn encode_decode_round_trip() {
         let bin = sc.input("p.bin");
         let r = run_ok(&["pattern", "encode", s(&case), "--out", s(&bin)]);
         let bytes = fs::read(&bin).unwrap();
-        assert!(r.stdout.contains(&format!("({} bytes)", bytes.len())), "{}", r.stdout);
+        assert!(
+            r.stdout.contains(&format!("({} bytes)", bytes.len())),
+            "{}",
+            r.stdout
+        );
         assert_eq!(bytes[0], 1, "the version byte");
         // decode to a file and to stdout give the same JSON
         let json = sc.out("p.json");
@@ -404,9 +441,20 @@ fn encode_decode_round_trip() {
 fn embedded_limits_tighten_the_players() {
     let sc = Scratch::new("embedded");
     let case = golden_dir().join("quadriceps_ramp_20hz.json");
-    let step = sc.write_input("step.toml", "[channels.default]\nmax_amplitude_step_mA = 5\n");
+    let step = sc.write_input(
+        "step.toml",
+        "[channels.default]\nmax_amplitude_step_mA = 5\n",
+    );
     let bin = sc.input("p.bin");
-    run_ok(&["pattern", "encode", s(&case), "--limits", s(&step), "--out", s(&bin)]);
+    run_ok(&[
+        "pattern",
+        "encode",
+        s(&case),
+        "--limits",
+        s(&step),
+        "--out",
+        s(&bin),
+    ]);
     // The .bin carries the stricter step: played without --limits it ramps as with them.
     assert_eq!(
         supervise_texts(&sc, &bin, None),
@@ -421,7 +469,15 @@ fn embedded_limits_tighten_the_players() {
     let out = sc.out("p.bin");
     assert_fails(
         &sc,
-        &["pattern", "encode", s(&case), "--limits", s(&narrow), "--out", s(&out)],
+        &[
+            "pattern",
+            "encode",
+            s(&case),
+            "--limits",
+            s(&narrow),
+            "--out",
+            s(&out),
+        ],
         &["amplitude 40 mA breaks the limit of 35 mA"],
     );
 }
@@ -461,25 +517,46 @@ fn corrupted_device_bytes_are_rejected_and_nothing_is_written() {
         let r = run(&["pattern", "decode", s(&bad_path), "--out", s(&json)]);
         assert_eq!(r.code, Some(1), "{what}: accepted: {r:#?}");
         assert!(
-            r.stderr.starts_with(&format!("Error: device pattern {}: ", s(&bad_path))),
+            r.stderr
+                .starts_with(&format!("Error: device pattern {}: ", s(&bad_path))),
             "{what}: {}",
             r.stderr
         );
-        assert!(sc.out_entries().is_empty(), "{what}: left {:?}", sc.out_entries());
+        assert!(
+            sc.out_entries().is_empty(),
+            "{what}: left {:?}",
+            sc.out_entries()
+        );
         // Supervising and validating the same bytes fail the same way (every 7th case,
         // to keep the test short).
         if i % 7 == 0 {
             let (p, e) = (sc.out("p.csv"), sc.out("e.csv"));
-            let args = ["pattern", "supervise", s(&bad_path), "--out", s(&p), "--events", s(&e)];
+            let args = [
+                "pattern",
+                "supervise",
+                s(&bad_path),
+                "--out",
+                s(&p),
+                "--events",
+                s(&e),
+            ];
             assert_fails(&sc, &args, &["device pattern"]);
-            assert_fails(&sc, &["pattern", "validate", s(&bad_path)], &["device pattern"]);
+            assert_fails(
+                &sc,
+                &["pattern", "validate", s(&bad_path)],
+                &["device pattern"],
+            );
         }
     }
     // The reasons are named.
     fs::write(&bad_path, &good[..good.len() - 1]).unwrap();
     assert_fails(&sc, &["pattern", "decode", s(&bad_path)], &["bad CRC"]);
     fs::write(&bad_path, b"").unwrap();
-    assert_fails(&sc, &["pattern", "decode", s(&bad_path)], &["0 bytes: too short"]);
+    assert_fails(
+        &sc,
+        &["pattern", "decode", s(&bad_path)],
+        &["0 bytes: too short"],
+    );
     // A JSON pattern is not device bytes.
     assert_fails(&sc, &["pattern", "decode", s(&case)], &["device pattern"]);
 }
@@ -493,7 +570,10 @@ fn bad_limits_files_name_the_key_and_the_value() {
     let sc = Scratch::new("bad_limits");
     let case = golden_dir().join("quadriceps_ramp_20hz.json");
     let bad: [(&str, &[&str]); 5] = [
-        ("[device]\nwatchdog = 3\n", &["unknown field `watchdog`", "line 2"]),
+        (
+            "[device]\nwatchdog = 3\n",
+            &["unknown field `watchdog`", "line 2"],
+        ),
         (
             "[channels.default]\nmax_current_mA = 50\n",
             &["unknown field `max_current_mA`"],
@@ -520,10 +600,25 @@ fn bad_limits_files_name_the_key_and_the_value() {
         let commands: [Vec<&str>; 4] = [
             vec!["pattern", "validate", s(&case), "--limits", s(&lim)],
             vec![
-                "pattern", "supervise", s(&case), "--limits", s(&lim), "--out", s(&p), "--events",
+                "pattern",
+                "supervise",
+                s(&case),
+                "--limits",
+                s(&lim),
+                "--out",
+                s(&p),
+                "--events",
                 s(&e),
             ],
-            vec!["pattern", "encode", s(&case), "--limits", s(&lim), "--out", s(&bin)],
+            vec![
+                "pattern",
+                "encode",
+                s(&case),
+                "--limits",
+                s(&lim),
+                "--out",
+                s(&bin),
+            ],
             vec!["limits", "show", "--limits", s(&lim)],
         ];
         for args in &commands {
@@ -546,7 +641,10 @@ fn limits_show_output_parses_back_through_limits() {
     assert!(defaults.contains("max_amplitude_mA = 100.0"), "{defaults}");
     let file = sc.write_input("defaults.toml", &defaults);
     // The printed file resolves to itself and means the defaults.
-    assert_eq!(run_ok(&["limits", "show", "--limits", s(&file)]).stdout, defaults);
+    assert_eq!(
+        run_ok(&["limits", "show", "--limits", s(&file)]).stdout,
+        defaults
+    );
     let case = golden_dir().join("two_channels_doublets_ramps.json");
     run_ok(&["pattern", "validate", s(&case), "--limits", s(&file)]);
     assert_eq!(
@@ -563,7 +661,10 @@ fn limits_show_output_parses_back_through_limits() {
     run_ok(&["limits", "show", "--limits", s(&custom), "--out", s(&out)]);
     let resolved_text = fs::read_to_string(&out).unwrap();
     sc.clear_out();
-    assert!(resolved_text.contains("[channels.1]") && resolved_text.contains("min_channel_gap_us = 250.0"));
+    assert!(
+        resolved_text.contains("[channels.1]")
+            && resolved_text.contains("min_channel_gap_us = 250.0")
+    );
     let resolved = sc.write_input("resolved.toml", &resolved_text);
     assert_eq!(
         run_ok(&["limits", "show", "--limits", s(&resolved)]).stdout,

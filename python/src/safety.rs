@@ -265,9 +265,7 @@ fn py_supervise<'py>(
         .map_err(to_py)?;
 
     let pulses = PyDict::new(py);
-    let col = |f: &dyn Fn(&BiphasicPulse) -> i64| -> Vec<i64> {
-        r.pulses.iter().map(f).collect()
-    };
+    let col = |f: &dyn Fn(&BiphasicPulse) -> i64| -> Vec<i64> { r.pulses.iter().map(f).collect() };
     let t_us = col(&|p| i64::try_from(p.t_us).unwrap_or(i64::MAX));
     pulses.set_item("t_us", PyArray1::from_vec(py, t_us))?;
     pulses.set_item(

@@ -390,7 +390,9 @@ pub fn from_toml(text: &str) -> Result<Limits> {
         probe(resolved, Some(&table))?;
         limits.channels[idx] = resolved;
     }
-    limits.check().map_err(|e| value_error(describe(&e, None)))?;
+    limits
+        .check()
+        .map_err(|e| value_error(describe(&e, None)))?;
     Ok(limits)
 }
 
@@ -529,7 +531,10 @@ mod tests {
         assert!(v.contains(&("max_charge_per_phase_uC", 42.0)));
         assert!(v.contains(&("electrode_area_cm2", 25.0)));
         let d = device_values(&Limits::default());
-        assert_eq!(d[0], ("channel_count", f64::from(Limits::default().channel_count)));
+        assert_eq!(
+            d[0],
+            ("channel_count", f64::from(Limits::default().channel_count))
+        );
         assert_eq!(
             d[1],
             (
@@ -557,13 +562,17 @@ mod tests {
         );
         // A channel that inherits a bad default names the default, where it was written;
         // a value inherited from a preset is fine until the channel's own key breaks it.
-        let e = from_toml("[channels.default]\nmax_width_step_us = 0\n[channels.4]\nmax_amplitude_mA = 10\n")
-            .unwrap_err()
-            .to_string();
+        let e = from_toml(
+            "[channels.default]\nmax_width_step_us = 0\n[channels.4]\nmax_amplitude_mA = 10\n",
+        )
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("channels.default.max_width_step_us = 0"), "{e}");
-        let e = from_toml("[channels.default]\nkind = \"implanted\"\n[channels.4]\nmax_amplitude_step_mA = 0\n")
-            .unwrap_err()
-            .to_string();
+        let e = from_toml(
+            "[channels.default]\nkind = \"implanted\"\n[channels.4]\nmax_amplitude_step_mA = 0\n",
+        )
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("channels.4.max_amplitude_step_mA = 0"), "{e}");
         let e = from_toml("[device]\nwatchdog_timeout_ms = 0.5\n")
             .unwrap_err()

@@ -373,7 +373,14 @@ mod tests {
             found,
             vec![
                 (0, Some(0), "amplitude", 120.0, 100.0, Some("quadriceps")),
-                (0, Some(1), "frequency_high", 150.0, 100.0, Some("quadriceps")),
+                (
+                    0,
+                    Some(1),
+                    "frequency_high",
+                    150.0,
+                    100.0,
+                    Some("quadriceps")
+                ),
             ]
         );
         assert_eq!(c.iter().map(|n| n.message.clone()).collect::<Vec<_>>(), v);
