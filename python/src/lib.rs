@@ -280,7 +280,7 @@ impl Pattern {
     /// A pattern from its device form; anything malformed (version, CRC, length,
     /// content) raises `DeviceError`. The channels are named `channel0`, `channel1`, …
     /// (the device form carries no muscle names), the values are the `f32` the device
-    /// holds.
+    /// holds. Limits embedded in the bytes: `Limits.from_device(data)`.
     #[staticmethod]
     fn decode(data: &[u8]) -> PyResult<Self> {
         myostim_host::supervise::decode(data)

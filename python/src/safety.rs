@@ -98,6 +98,23 @@ impl PyLimits {
             .map_err(to_py)
     }
 
+    /// The limits embedded in device-form bytes (`Pattern.encode(limits)`), or None;
+    /// bytes that do not decode whole raise `DeviceError`.
+    #[staticmethod]
+    fn from_device(data: &[u8]) -> PyResult<Option<Self>> {
+        supervise::decode(data)
+            .map(|(_, l)| l.map(|inner| PyLimits { inner }))
+            .map_err(to_py)
+    }
+
+    /// The stricter of each value of these limits and `other` (how a device combines
+    /// its own limits with those a pattern carries).
+    fn tighten(&self, other: &Self) -> Self {
+        PyLimits {
+            inner: self.inner.tighten(&other.inner),
+        }
+    }
+
     /// The limits as TOML text; `from_toml` reads it back exactly.
     fn to_toml(&self) -> String {
         limits::to_toml(&self.inner)

@@ -251,12 +251,44 @@ def test_decode_gives_the_f32_values_the_device_holds():
     assert q["pulse_width_us"][0] != 123.456  # not exact in f32: it is rounded
 
 
-def test_encode_embeds_limits():
+def test_encode_embeds_limits_and_the_player_tightens_with_them():
     p = myostim.Pattern.load(GOLDEN / "quadriceps_ramp_20hz.json")
     plain = p.encode()
-    with_limits = p.encode(myostim.Limits.preset("surface"))
+    step = myostim.Limits.from_toml("[channels.default]\nmax_amplitude_step_mA = 5\n")
+    with_limits = p.encode(step)
     assert len(with_limits) > len(plain)
     assert myostim.Pattern.decode(with_limits) == myostim.Pattern.decode(plain)
+    assert myostim.Limits.from_device(plain) is None
+    assert myostim.Limits.from_device(with_limits) == step
+    # As `myostim pattern supervise FILE.bin` does: the player's limits tightened by the
+    # embedded ones give the embedded ramp (40 mA in 5 mA steps), not the default one.
+    q = myostim.Pattern.decode(with_limits)
+    limits = myostim.Limits.default().tighten(myostim.Limits.from_device(with_limits))
+    assert limits == step
+    a = myostim.supervise(q, limits)["pulses"]["amplitude_mA"]
+    np.testing.assert_array_equal(a, myostim.supervise(p, step)["pulses"]["amplitude_mA"])
+    assert a[0] == 5.0
+    with pytest.raises(myostim.DeviceError, match="bad CRC"):
+        myostim.Limits.from_device(with_limits[:-1])
+
+
+def test_tighten_takes_the_stricter_of_each_value():
+    surface, implanted = myostim.Limits.default(), myostim.Limits.preset("implanted")
+    both = surface.tighten(implanted)
+    assert both == implanted.tighten(surface)
+    # Lower bounds (the lowest frequency, the shortest interval) rise; every other value
+    # (maxima, and the electrode area: a smaller one means a higher density) falls.
+    raised = {"min_frequency_Hz", "min_interval_us"}
+    s0, i0, b0 = surface.channel(0), implanted.channel(0), both.channel(0)
+    for k in s0:
+        want = max(s0[k], i0[k]) if k in raised else min(s0[k], i0[k])
+        assert b0[k] == want, k
+    # Not simply the implanted preset: the surface charge density (2 µC/cm²) is lower.
+    assert b0["max_charge_density_uC_per_cm2"] == 2.0 < i0["max_charge_density_uC_per_cm2"]
+    a = myostim.Limits.from_toml("[channels.0]\nmax_amplitude_mA = 30\nmin_frequency_Hz = 5\n")
+    b = myostim.Limits.from_toml("[channels.0]\nmax_amplitude_mA = 50\nmax_frequency_Hz = 40\n")
+    c = a.tighten(b).channel(0)
+    assert (c["max_amplitude_mA"], c["min_frequency_Hz"], c["max_frequency_Hz"]) == (30.0, 5.0, 40.0)
 
 
 def corrupted(data: bytes):

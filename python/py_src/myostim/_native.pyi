@@ -82,7 +82,8 @@ class Pattern:
     def decode(data: bytes) -> "Pattern":
         """A pattern from its device form; malformed bytes (version, CRC, length,
         content) raise ``DeviceError``. Channels are named ``channel0``, … and the
-        values are the ``f32`` the device holds."""
+        values are the ``f32`` the device holds. Embedded limits:
+        ``Limits.from_device(data)``."""
     def __eq__(self, other: object) -> bool: ...
 
 class Limits:
@@ -108,6 +109,12 @@ class Limits:
         ``LimitsError`` naming the table, key, value and range."""
     @staticmethod
     def load(path: Union[str, PathLike[str]]) -> "Limits": ...
+    @staticmethod
+    def from_device(data: bytes) -> Optional["Limits"]:
+        """The limits embedded in device-form bytes, or None (``DeviceError`` for
+        malformed bytes)."""
+    def tighten(self, other: "Limits") -> "Limits":
+        """The stricter of each value of ``self`` and ``other``."""
     def to_toml(self) -> str:
         """The limits as TOML (every key); ``from_toml`` reads it back exactly."""
     def save(self, path: Union[str, PathLike[str]]) -> None: ...
