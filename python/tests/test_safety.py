@@ -469,3 +469,37 @@ def test_bad_limits_raise_limits_error_naming_the_key(text: str, needles: list[s
 def test_missing_limits_file_is_a_file_error(tmp_path: Path):
     with pytest.raises(myostim.FileError, match="missing.toml"):
         myostim.Limits.load(tmp_path / "missing.toml")
+
+
+# --------------------------------------------------------------------------------------
+# The type stubs describe what the module has
+# --------------------------------------------------------------------------------------
+
+
+def stub_names() -> tuple[set[str], dict[str, set[str]]]:
+    """The module-level names and each class's members declared in _native.pyi."""
+    import ast
+
+    import myostim._native as native
+
+    tree = ast.parse(Path(native.__file__).with_name("_native.pyi").read_text(encoding="utf-8"))
+    top: set[str] = set()
+    members: dict[str, set[str]] = {}
+    for node in tree.body:
+        if isinstance(node, (ast.FunctionDef, ast.ClassDef)):
+            top.add(node.name)
+        elif isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
+            top.add(node.target.id)
+        if isinstance(node, ast.ClassDef):
+            members[node.name] = {n.name for n in node.body if isinstance(n, ast.FunctionDef)}
+    return top, members
+
+
+def test_the_stubs_declare_the_safety_api():
+    top, members = stub_names()
+    for name in ("Limits", "validate", "supervise", "MAX_CHANNELS", "DeviceError", "ViolationError"):
+        assert name in top and name in myostim.__all__, name
+    public = {n for n in dir(myostim.Limits) if not n.startswith("_")}
+    assert members["Limits"] - {"__init__", "__eq__"} == public
+    assert {"encode", "decode"} <= members["Pattern"]
+    assert {"encode", "decode"} <= set(dir(myostim.Pattern))
