@@ -299,10 +299,14 @@ impl ChannelFile {
     }
 }
 
-/// Words for a core limit error in the file's terms (table, key, unit).
-fn describe(e: &LimitError) -> String {
+/// Words for a core limit error in the file's terms (table, key, unit); `table` names
+/// the channel table the value came from (default: the channel's own).
+fn describe(e: &LimitError, table: Option<&str>) -> String {
     let (table, keys): (String, &[Key]) = match e.channel {
-        Some(c) => (format!("channels.{c}"), &CHANNEL_KEYS),
+        Some(c) => (
+            table.map_or_else(|| format!("channels.{c}"), str::to_string),
+            &CHANNEL_KEYS,
+        ),
         None => ("device".into(), &DEVICE_KEYS),
     };
     match keys.iter().find(|k| k.core == e.field) {
@@ -342,10 +346,23 @@ pub fn from_toml(text: &str) -> Result<Limits> {
             _ => limits.max_schedule_delay_us = u32::try_from(n).map_err(|_| big())?,
         }
     }
+    // The device values first, then each table as written, so that an error names the
+    // table its value came from (`channels.default`, not the channel it reached).
+    let probe = |channel: ChannelLimits, table: Option<&str>| -> Result<()> {
+        Limits {
+            channels: [channel; MAX_CHANNELS],
+            ..limits
+        }
+        .check()
+        .map_err(|e| value_error(describe(&e, table)))
+    };
+    probe(ChannelLimits::SURFACE, None)?;
     let default = match file.channels.get("default") {
         Some(c) => {
             let base = preset(c.kind.as_deref().unwrap_or("surface"), "channels.default")?;
-            c.apply("channels.default", base)?
+            let d = c.apply("channels.default", base)?;
+            probe(d, Some("channels.default"))?;
+            d
         }
         None => ChannelLimits::SURFACE,
     };
@@ -369,9 +386,13 @@ pub fn from_toml(text: &str) -> Result<Limits> {
             Some(k) => preset(k, &table)?,
             None => default,
         };
-        limits.channels[idx] = c.apply(&table, base)?;
+        let resolved = c.apply(&table, base)?;
+        probe(resolved, Some(&table))?;
+        limits.channels[idx] = resolved;
     }
-    limits.check().map_err(|e| value_error(describe(&e)))?;
+    limits
+        .check()
+        .map_err(|e| value_error(describe(&e, None)))?;
     Ok(limits)
 }
 
@@ -403,6 +424,55 @@ pub fn to_toml(limits: &Limits) -> String {
          # Every key is optional; configuration can only lower the code's ceilings\n\
          # (420 µs per phase, 130 mA).\n\n{body}"
     )
+}
+
+/// The channel presets a limits file's `kind` (and [`preset_limits`]) can name.
+pub const PRESETS: [&str; 2] = ["surface", "implanted"];
+
+/// The default limits with every channel set to one preset (`"surface"` gives
+/// [`Limits::default`]).
+pub fn preset_limits(kind: &str) -> Result<Limits> {
+    let channel = match kind {
+        "surface" => ChannelLimits::SURFACE,
+        "implanted" => ChannelLimits::IMPLANTED,
+        other => {
+            return Err(value_error(format!(
+                "preset '{other}': expected {}",
+                PRESETS.map(|p| format!("'{p}'")).join(" or ")
+            )))
+        }
+    };
+    Ok(Limits {
+        channels: [channel; MAX_CHANNELS],
+        ..Limits::default()
+    })
+}
+
+/// One channel's limits as (file key, value in the key's unit), in file order:
+/// `max_amplitude_mA`, `max_phase_width_us`, … (the `[channels.*]` keys).
+pub fn channel_values(c: &ChannelLimits) -> Vec<(&'static str, f64)> {
+    let f = ChannelFile::from_limits(c);
+    CHANNEL_KEYS
+        .iter()
+        .zip(f.values())
+        .map(|(k, v)| (k.file, v.unwrap_or(f64::NAN)))
+        .collect()
+}
+
+/// The device-wide limits as (file key, value in the key's unit): `channel_count`,
+/// `watchdog_timeout_ms`, `min_channel_gap_us`, `max_schedule_delay_us`.
+pub fn device_values(l: &Limits) -> Vec<(&'static str, f64)> {
+    let values = [
+        f64::from(l.channel_count),
+        f64::from(l.watchdog_timeout_us),
+        f64::from(l.min_channel_gap_us),
+        f64::from(l.max_schedule_delay_us),
+    ];
+    DEVICE_KEYS
+        .iter()
+        .zip(values)
+        .map(|(k, v)| (k.file, v / k.scale))
+        .collect()
 }
 
 /// Loads limits: `None` gives the defaults (surface electrodes).
@@ -445,6 +515,36 @@ mod tests {
     }
 
     #[test]
+    fn presets_and_values_in_file_units() {
+        assert_eq!(preset_limits("surface").unwrap(), Limits::default());
+        let l = preset_limits("implanted").unwrap();
+        assert!(l.channels.iter().all(|c| *c == ChannelLimits::IMPLANTED));
+        assert_eq!(
+            l,
+            from_toml("[channels.default]\nkind = \"implanted\"\n").unwrap()
+        );
+        let e = preset_limits("magic").unwrap_err().to_string();
+        assert!(e.contains("'magic'") && e.contains("'implanted'"), "{e}");
+        let v = channel_values(&ChannelLimits::SURFACE);
+        assert_eq!(v.len(), CHANNEL_KEYS.len());
+        assert_eq!(v[0], ("max_amplitude_mA", 100.0));
+        assert!(v.contains(&("max_charge_per_phase_uC", 42.0)));
+        assert!(v.contains(&("electrode_area_cm2", 25.0)));
+        let d = device_values(&Limits::default());
+        assert_eq!(
+            d[0],
+            ("channel_count", f64::from(Limits::default().channel_count))
+        );
+        assert_eq!(
+            d[1],
+            (
+                "watchdog_timeout_ms",
+                f64::from(Limits::default().watchdog_timeout_us) / 1000.0
+            )
+        );
+    }
+
+    #[test]
     fn errors_name_table_key_value_and_range() {
         let e = from_toml("[channels.3]\nmax_phase_width_us = 421\n")
             .unwrap_err()
@@ -457,9 +557,27 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(
-            e.contains("max_amplitude_mA = 131") && e.contains("130]"),
+            e.contains("channels.default.max_amplitude_mA = 131") && e.contains("130]"),
             "{e}"
         );
+        // A channel that inherits a bad default names the default, where it was written;
+        // a value inherited from a preset is fine until the channel's own key breaks it.
+        let e = from_toml(
+            "[channels.default]\nmax_width_step_us = 0\n[channels.4]\nmax_amplitude_mA = 10\n",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("channels.default.max_width_step_us = 0"), "{e}");
+        let e = from_toml(
+            "[channels.default]\nkind = \"implanted\"\n[channels.4]\nmax_amplitude_step_mA = 0\n",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("channels.4.max_amplitude_step_mA = 0"), "{e}");
+        let e = from_toml("[device]\nwatchdog_timeout_ms = 0.5\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("device.watchdog_timeout_ms = 0.5"), "{e}");
         let e = from_toml("[channels.0]\nmax_amplitude_mA = nan\n")
             .unwrap_err()
             .to_string();
