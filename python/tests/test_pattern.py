@@ -204,7 +204,10 @@ def test_json_form(channel):
     assert doc["duration_s"] == 2.0
     assert [c["muscle"] for c in doc["channels"]] == ["hamstrings", "quadriceps"]
     q = doc["channels"][1]
-    assert set(q) == {"muscle", *KEYS}
+    # The train shape is written out too, at its defaults (single pulses, no ramps).
+    train = {"burst", "burst_spacing_us", "ramp_up_pulses", "ramp_down_pulses", "interphase_gap_us"}
+    assert set(q) == {"muscle", *KEYS, *train}
+    assert (q["burst"], q["ramp_up_pulses"], q["ramp_down_pulses"]) == (1, 0, 0)
     # Every array written in full.
     assert q["t_s"] == [0.0, 1.0]
     assert q["pulse_width_us"] == [1.0, 2.0]
