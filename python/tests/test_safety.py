@@ -141,6 +141,8 @@ def test_supervise_tick_is_a_keyword_and_the_gil_is_released():
     assert len(a["pulses"]["t_us"]) == len(b["pulses"]["t_us"]) > 0
     with pytest.raises(TypeError):
         myostim.supervise(pattern, None, 500)  # type: ignore[misc]
+    with pytest.raises(myostim.SimulationError, match="tick 0"):
+        myostim.supervise(pattern, tick_us=0)
 
 
 # --------------------------------------------------------------------------------------

@@ -135,6 +135,11 @@ pub struct Supervised {
 /// clock of `tick_us` (the watchdog fed at every tick). A pattern that breaks the
 /// limits is refused whole, with every violation listed.
 pub fn supervise(pattern: &StimPattern, limits: &Limits, tick_us: u32) -> Result<Supervised> {
+    if tick_us == 0 {
+        return Err(Error::Settings(
+            "player tick 0 µs: it must be at least 1 µs".into(),
+        ));
+    }
     validate(pattern, limits)?;
     let f = F32Pattern::new(pattern);
     let mut pulses = Vec::new();
