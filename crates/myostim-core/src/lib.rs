@@ -22,6 +22,15 @@
 //!   and the check of a pattern against limits.
 //! * [`stimulator`]: a pattern played through the scheduler and the supervisor.
 //! * [`device`]: the device form of a pattern (postcard, version byte, CRC-32).
+//! * [`activation`]: the Hammerstein FES activation (recruitment Su, Watanabe frequency
+//!   factor Sf, second-order linear dynamics) and the Nagano–Gerritsen first-order
+//!   activation (MODELS.md M2).
+//! * [`hill`]: the Thelen 2003 Hill-type muscle as OpenSim 4.6 computes it (M3).
+//! * [`fatigue`]: the Riener-type fitness ODE and paper 3's exponential fatigue (M4).
+//! * [`ding`]: the Ding force–fatigue family: Ding 2003, Ding 2007 (pulse width),
+//!   Hmed 2018 (intensity) (M4).
+//! * [`inversion`]: activation history → excitation → stimulus profile, unreachable
+//!   requests clamped and reported (M2).
 #![cfg_attr(not(test), no_std)]
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
@@ -37,7 +46,12 @@
     )
 )]
 
+pub mod activation;
 pub mod device;
+pub mod ding;
+pub mod fatigue;
+pub mod hill;
+pub mod inversion;
 pub mod knee;
 pub mod muscle;
 pub mod pattern;

@@ -39,6 +39,14 @@ pub trait Real:
     fn sqrt(self) -> Self;
     /// True unless NaN or ±∞.
     fn is_finite(self) -> bool;
+    /// Natural logarithm (NaN for negative arguments, −∞ at 0).
+    fn ln(self) -> Self;
+    /// Hyperbolic tangent.
+    fn tanh(self) -> Self;
+    /// Arcsine (radians, for arguments in [−1, 1]).
+    fn asin(self) -> Self;
+    /// The machine epsilon of the type (2⁻²³ for `f32`, 2⁻⁵² for `f64`).
+    fn epsilon() -> Self;
 
     /// 0.
     #[inline]
@@ -103,6 +111,22 @@ impl Real for f32 {
     fn is_finite(self) -> bool {
         f32::is_finite(self)
     }
+    #[inline]
+    fn ln(self) -> Self {
+        libm::logf(self)
+    }
+    #[inline]
+    fn tanh(self) -> Self {
+        libm::tanhf(self)
+    }
+    #[inline]
+    fn asin(self) -> Self {
+        libm::asinf(self)
+    }
+    #[inline]
+    fn epsilon() -> Self {
+        f32::EPSILON
+    }
 }
 
 impl Real for f64 {
@@ -137,5 +161,21 @@ impl Real for f64 {
     #[inline]
     fn is_finite(self) -> bool {
         f64::is_finite(self)
+    }
+    #[inline]
+    fn ln(self) -> Self {
+        libm::log(self)
+    }
+    #[inline]
+    fn tanh(self) -> Self {
+        libm::tanh(self)
+    }
+    #[inline]
+    fn asin(self) -> Self {
+        libm::asin(self)
+    }
+    #[inline]
+    fn epsilon() -> Self {
+        f64::EPSILON
     }
 }
