@@ -2,7 +2,7 @@
 """Regenerates the OpenSim 4.6 references of the Thelen 2003 muscle (tests/golden/opensim/).
 
 This is a development script, not a test dependency: the Rust tests
-(tests/tests/hill_opensim.rs) read the CSV files it writes, which are committed.
+(tests/tests/muscle_models.rs) read the CSV files it writes, which are committed.
 It needs the `opensim` Python package (4.6), best in its own virtual environment:
 
     python3 -m venv /tmp/osim-venv && /tmp/osim-venv/bin/pip install opensim numpy

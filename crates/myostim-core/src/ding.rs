@@ -51,7 +51,7 @@
 //! [`DingSimulator::DEFAULT_STEP`] (0.25 ms; each interval between events split into
 //! equal steps), with CN evaluated exactly at every stage; steps end on every pulse, so
 //! the right-hand side is smooth within each step. Halving the step changes the force
-//! by less than 1e-7 relative (tests/tests/ding.rs). The run is deterministic.
+//! by less than 1e-7 relative (tests/tests/muscle_models.rs). The run is deterministic.
 //! Guards: A is used as `max(A, 0)`, τ1 as at least 0.1 ms and Km as at least 10⁻⁶
 //! (fatigue can drive them there only far outside the published protocols).
 

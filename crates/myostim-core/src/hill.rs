@@ -77,7 +77,7 @@
 //! so a run is deterministic. The fibre length is kept within `[lmin, lMT]` (a fibre
 //! longer than the whole musculotendon unit would need a negative tendon length);
 //! both clamps are counted in [`HillStats`]. Agreement with OpenSim 4.6 (its own
-//! integrator at accuracy 1e-10): see `tests/tests/hill_opensim.rs`.
+//! integrator at accuracy 1e-10): see `tests/tests/muscle_models.rs`.
 
 // `!(x > y)` is deliberate here: it is true for NaN, which must fail every such test.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]

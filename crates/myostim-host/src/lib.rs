@@ -10,12 +10,18 @@
 //!   with unit-carrying column names, written as CSV or JSON.
 //! * [`io`]: reading files with errors that name them, and atomic writes (a temporary
 //!   file renamed into place, so that a failed run never leaves a half-written output).
+//! * [`muscle`]: Thelen 2003 and Ding-family runs over whole histories; [`invert`]:
+//!   activation → excitation → stimulus, and paper 2's activation scaling fit;
+//!   [`csvtable`]: the numeric CSV tables they read and write.
 #![deny(missing_docs)]
 
+pub mod csvtable;
 pub mod error;
+pub mod invert;
 pub mod io;
 pub mod limits;
 pub mod model;
+pub mod muscle;
 pub mod pattern;
 pub mod simulate;
 pub mod supervise;
