@@ -38,6 +38,11 @@ pub enum Command {
     /// Stimulation limits: print the defaults as an editable file.
     #[command(subcommand)]
     Limits(LimitsCommand),
+    /// Muscle models: Thelen 2003 (OpenSim 4.6) and the Ding force–fatigue family.
+    #[command(subcommand)]
+    Muscle(MuscleCommand),
+    /// Invert the Hammerstein activation: activation history → excitation → stimulus.
+    Invert(InvertArgs),
 }
 
 /// `myostim model …`
@@ -176,4 +181,184 @@ pub enum LimitsCommand {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+}
+
+/// `myostim muscle …`
+#[derive(Debug, Subcommand)]
+pub enum MuscleCommand {
+    /// Simulate a Thelen 2003 muscle (as OpenSim 4.6 computes it) over a CSV history.
+    ///
+    /// Input columns: t_s, activation (or excitation with --drive excitation),
+    /// mtu_length_m, and optionally mtu_velocity_m_s (else differentiated from the
+    /// lengths). Output columns: t_s, activation, mtu_length_m, mtu_velocity_m_s,
+    /// fiber_length_m, fiber_velocity_m_s, pennation_angle_rad, tendon_length_m,
+    /// tendon_force_N, active_fiber_force_N, passive_fiber_force_N.
+    #[command(after_help = EXIT_CODES)]
+    Simulate(MuscleSimulateArgs),
+    /// The force of a Ding-family model under a pulse train (CSV in and out).
+    ///
+    /// Input columns: t_s (pulse times), plus pulse_width_us (ding2007) or
+    /// intensity_mA (hmed2018). Output columns: t_s, force_N, cn, a_N_per_s, tau1_s, km.
+    #[command(after_help = EXIT_CODES)]
+    Ding(DingArgs),
+}
+
+/// The tendon model.
+#[derive(Debug, Clone, Copy, ValueEnum, PartialEq, Eq)]
+pub enum TendonKind {
+    /// Elastic tendon (the fibre length is a state).
+    Compliant,
+    /// Inextensible tendon.
+    Rigid,
+}
+
+/// What the input's drive column is.
+#[derive(Debug, Clone, Copy, ValueEnum, PartialEq, Eq)]
+pub enum DriveKind {
+    /// The activation, imposed (column `activation`).
+    Activation,
+    /// The excitation; OpenSim's first-order activation dynamics (column `excitation`).
+    Excitation,
+}
+
+/// `myostim muscle simulate …`
+#[derive(Debug, clap::Args)]
+pub struct MuscleSimulateArgs {
+    /// The input history (CSV).
+    #[arg(long)]
+    pub input: PathBuf,
+    /// Where to write the result (CSV, written atomically).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Maximal isometric force (N).
+    #[arg(long)]
+    pub max_isometric_force_n: f64,
+    /// Optimal fibre length (m).
+    #[arg(long)]
+    pub optimal_fiber_length_m: f64,
+    /// Tendon slack length (m).
+    #[arg(long)]
+    pub tendon_slack_length_m: f64,
+    /// Pennation angle at the optimal fibre length (rad).
+    #[arg(long, default_value_t = 0.0)]
+    pub pennation_angle_rad: f64,
+    /// Tendon model.
+    #[arg(long, value_enum, default_value = "compliant")]
+    pub tendon: TendonKind,
+    /// What the drive column is.
+    #[arg(long, value_enum, default_value = "activation")]
+    pub drive: DriveKind,
+    /// Another Thelen parameter, NAME=VALUE (OpenSim's names and units, e.g.
+    /// flen=1.8, max_contraction_velocity=8); repeatable.
+    #[arg(long = "set", value_name = "NAME=VALUE")]
+    pub overrides: Vec<String>,
+    /// Largest integration substep (s).
+    #[arg(long)]
+    pub max_substep_s: Option<f64>,
+}
+
+/// Ding-family model names.
+#[derive(Debug, Clone, Copy, ValueEnum, PartialEq, Eq)]
+pub enum DingKind {
+    /// Ding 2003 (pulse times).
+    Ding2003,
+    /// Ding 2007 (pulse width).
+    Ding2007,
+    /// Hmed 2018 (intensity).
+    Hmed2018,
+}
+
+/// `myostim muscle ding …`
+#[derive(Debug, clap::Args)]
+pub struct DingArgs {
+    /// The pulses (CSV).
+    #[arg(long)]
+    pub pulses: PathBuf,
+    /// Where to write the force (CSV, written atomically).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Which model.
+    #[arg(long, value_enum, default_value = "ding2003")]
+    pub model: DingKind,
+    /// Include fatigue (A, τ1, Km vary).
+    #[arg(long)]
+    pub fatigue: bool,
+    /// Simulated duration (s).
+    #[arg(long)]
+    pub duration_s: f64,
+    /// Output interval (s).
+    #[arg(long, default_value_t = 0.001)]
+    pub dt_s: f64,
+}
+
+/// `myostim invert …`
+///
+/// Input columns: t_s (uniform sampling), activation. Output columns: t_s, activation,
+/// excitation, the stimulus (amplitude_mA, pulse_width_us or frequency_Hz), reach
+/// (0 reached, −1 below zero: lowest stimulus given, +1 above saturation: saturating
+/// stimulus given). Unreachable samples are reported on standard output, not an error.
+#[derive(Debug, clap::Args)]
+#[command(after_help = EXIT_CODES)]
+pub struct InvertArgs {
+    /// The activation history (CSV).
+    #[arg(long)]
+    pub input: PathBuf,
+    /// Where to write the stimulus profile (CSV, written atomically).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Modulate the intensity at this fixed frequency (Hz).
+    #[arg(
+        long,
+        conflicts_with = "intensity",
+        required_unless_present = "intensity"
+    )]
+    pub frequency_hz: Option<f64>,
+    /// Modulate the frequency at this fixed intensity (mA, or µs with --unit us).
+    #[arg(long)]
+    pub intensity: Option<f64>,
+    /// The highest frequency allowed when the frequency is modulated (Hz).
+    #[arg(long, default_value_t = 100.0)]
+    pub max_frequency_hz: f64,
+    /// The intensity's unit: amplitude (mA) or pulse width (us).
+    #[arg(long, value_enum, default_value = "ma")]
+    pub unit: IntensityUnit,
+    /// Recruitment threshold Uthr (mA or µs).
+    #[arg(long, default_value_t = 20.0)]
+    pub threshold: f64,
+    /// Recruitment saturation Usat (mA or µs).
+    #[arg(long, default_value_t = 60.0)]
+    pub saturation: f64,
+    /// Critical fusion frequency fCF (Hz), where Sf = 1.
+    #[arg(long, default_value_t = 30.0)]
+    pub fusion_frequency_hz: f64,
+    /// a2 = Fmax/F_CF (dimensionless).
+    #[arg(long, default_value_t = 2.5)]
+    pub a2: f64,
+    /// Watanabe's R (Hz).
+    #[arg(long, default_value_t = 15.0)]
+    pub r_hz: f64,
+    /// Excitation time constant Te (s).
+    #[arg(long, default_value_t = 0.025)]
+    pub te_s: f64,
+    /// Activation rise time constant Trise (s).
+    #[arg(long, default_value_t = 0.015)]
+    pub t_rise_s: f64,
+    /// Activation fall time constant Tfall (s).
+    #[arg(long, default_value_t = 0.050)]
+    pub t_fall_s: f64,
+    /// Half-width of the moving average applied before differentiating (samples).
+    #[arg(long, default_value_t = 0)]
+    pub smoothing: usize,
+    /// Print the reach summary as JSON on standard output.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// The unit of the modulated (or fixed) intensity.
+#[derive(Debug, Clone, Copy, ValueEnum, PartialEq, Eq)]
+pub enum IntensityUnit {
+    /// Amplitude (mA).
+    Ma,
+    /// Pulse width (µs).
+    Us,
 }

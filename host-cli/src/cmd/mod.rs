@@ -1,7 +1,9 @@
 //! One file per subcommand.
 
+mod invert;
 mod limits;
 mod model;
+mod muscle;
 mod pattern;
 mod simulate;
 
@@ -14,5 +16,7 @@ pub fn run(cli: &Cli) -> anyhow::Result<()> {
         Command::Simulate(args) => simulate::run(args, cli.quiet),
         Command::Pattern(p) => pattern::run(p, cli.quiet),
         Command::Limits(l) => limits::run(l),
+        Command::Muscle(m) => muscle::run(m, cli.quiet),
+        Command::Invert(args) => invert::run(args, cli.quiet),
     }
 }
