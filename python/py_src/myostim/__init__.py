@@ -37,6 +37,10 @@ from myostim._native import (
     PatternError,
     SimulationError,
     __version__,
+    thelen2003_simulate,
+    ding_force,
+    invert_activation,
+    fit_activation_scaling,
 )
 
 __all__ = [
@@ -59,4 +63,8 @@ __all__ = [
     "PatternError",
     "SimulationError",
     "__version__",
+    "thelen2003_simulate",
+    "ding_force",
+    "invert_activation",
+    "fit_activation_scaling",
 ]

@@ -103,3 +103,64 @@ class KneeModel:
         ``knee_velocity_deg_s``, and per muscle ``<m>_force_N``, ``<m>_recruitment``,
         ``<m>_torque_N_m``, ``<m>_pi_c``, ``<m>_stiffness_N_per_m``, ``<m>_ce_strain``."""
     def __eq__(self, other: object) -> bool: ...
+
+# --- Muscle models (MODELS.md M2–M4) ---------------------------------------------
+
+def thelen2003_simulate(
+    t: _Values,
+    activation: _Values,
+    mtu_length: _Values,
+    *,
+    max_isometric_force: float,
+    optimal_fiber_length: float,
+    tendon_slack_length: float,
+    pennation_angle: float = 0.0,
+    tendon: Literal["compliant", "rigid"] = "compliant",
+    drive: Literal["activation", "excitation"] = "activation",
+    mtu_velocity: Optional[_Values] = None,
+    max_substep: Optional[float] = None,
+    **overrides: float,
+) -> dict[str, npt.NDArray[np.float64]]:
+    """Thelen 2003 as OpenSim 4.6 computes it: t (s), activation (0–1), musculotendon
+    length (m), optional velocity (m/s); forces in N, lengths in m, angles in rad.
+    Keys: t_s, activation, mtu_length_m, mtu_velocity_m_s, fiber_length_m,
+    fiber_velocity_m_s, pennation_angle_rad, tendon_length_m, tendon_force_N,
+    active_fiber_force_N, passive_fiber_force_N, and the aliases fiber_length,
+    fiber_velocity, tendon_force, active_fiber_force, passive_fiber_force,
+    pennation_angle."""
+
+def ding_force(
+    pulse_times_s: _Values,
+    t_eval_s: _Values,
+    model: Literal["ding2003", "ding2007", "hmed2018"] = "ding2003",
+    fatigue: bool = False,
+    pulse_widths_s: Optional[_Values] = None,
+    intensities_mA: Optional[_Values] = None,
+) -> npt.NDArray[np.float64]:
+    """The force (N) of a Ding-family model at t_eval_s under pulses at pulse_times_s."""
+
+def invert_activation(
+    t_s: _Values,
+    activation: _Values,
+    *,
+    frequency_hz: Optional[float] = None,
+    intensity: Optional[float] = None,
+    max_frequency_hz: float = 100.0,
+    threshold: float = 20.0,
+    saturation: float = 60.0,
+    fusion_frequency_hz: float = 30.0,
+    a2: float = 2.5,
+    r_hz: float = 15.0,
+    te_s: float = 0.025,
+    t_rise_s: float = 0.015,
+    t_fall_s: float = 0.050,
+    smoothing: int = 0,
+) -> dict[str, object]:
+    """Activation history → excitation → stimulus (intensity at a fixed frequency, or
+    frequency at a fixed intensity); keys t_s, excitation, stimulus, reach (0 reached,
+    −1 below zero, +1 above saturation), reachable, reached, below_zero,
+    above_saturation, first_unreachable."""
+
+def fit_activation_scaling(a_ref: _Values, a_model: _Values) -> dict[str, float]:
+    """Paper 2's eq. 10: C1, C2 minimising Σ (a_ref − (a_model − C1)/C2)²; keys c1, c2,
+    residual, rms."""
