@@ -660,3 +660,157 @@ fn watanabe_constants_for_other_fusion_frequencies() {
         assert!((f32m.sf(fcf as f32) - 1.0).abs() < 1e-5);
     }
 }
+
+// ------------------------------------------------------------------------------------
+// No NaN over the documented input ranges
+
+fn sweep_activation_and_fatigue<R: Real>() {
+    let f = R::from_f64;
+    let m = Hammerstein::<R>::default();
+    let first = myostim_core::activation::FirstOrderActivation::<R>::default();
+    let fat = RienerFatigue::<R>::default();
+    let exp = ExponentialFatigue::<R>::default();
+    let mut s = ActivationState::<R>::default();
+    let (mut a1, mut psi) = (R::zero(), R::one());
+    // Intensity 0–200 mA, frequency 0–200 Hz, switched every 7 ms for 20 s.
+    for k in 0..20_000u32 {
+        let u = f(f64::from((k / 7 * 37) % 201));
+        let fr = f(f64::from((k / 7 * 53) % 201));
+        let e = m.excitation(u, fr);
+        assert!(
+            e.is_finite() && e >= R::zero() && e <= m.frequency.a2,
+            "{k}: {e:?}"
+        );
+        s = m.dynamics.step(&s, e, f(1e-3));
+        let ex = e.min(R::one());
+        a1 = first.step(a1, ex, f(1e-3));
+        psi = fat.step(psi, a1, f(1e-3));
+        assert!(s.a.is_finite() && s.a_dot.is_finite() && a1.is_finite() && psi.is_finite());
+        assert!(psi >= f(0.2 - 1e-6) && psi <= f(1.0 + 1e-6));
+        assert!(exp.psi(f(f64::from(k))).is_finite());
+    }
+}
+
+#[test]
+fn activation_and_fatigue_no_nan() {
+    sweep_activation_and_fatigue::<f64>();
+    sweep_activation_and_fatigue::<f32>();
+}
+
+fn sweep_ding<R: Real>() {
+    // 100 Hz continuous for 120 s with fatigue (far beyond the published protocols),
+    // pulse widths 0–1000 µs, intensities 0–200 mA: every state finite.
+    for model in [
+        DingModel::Ding2003,
+        DingModel::Ding2007,
+        DingModel::Hmed2018,
+    ] {
+        let p = DingParams::<R>::of(model).with_fatigue(true);
+        let mut s = DingSimulator::new(&p).unwrap();
+        for k in 0..12_000u32 {
+            let t = R::from_f64(f64::from(k) * 0.01);
+            s.pulse(DingPulse {
+                t,
+                pulse_width: PulseWidth::new(R::from_f64(f64::from((k * 37) % 1001))).unwrap(),
+                intensity: Current::new(R::from_f64(f64::from((k * 53) % 201))).unwrap(),
+            })
+            .unwrap();
+            let st = s.state();
+            for x in [st.force, st.cn, st.a, st.tau1, st.km, st.drive] {
+                assert!(x.is_finite(), "{model:?} pulse {k}: {st:?}");
+            }
+        }
+        s.advance_to(R::from_f64(200.0)).unwrap();
+        assert!(s.force().is_finite());
+    }
+}
+
+#[test]
+fn ding_no_nan() {
+    sweep_ding::<f64>();
+    sweep_ding::<f32>();
+}
+
+fn sweep_inversion<R: Real>() {
+    // Noisy, stepped, out-of-range activations: every output finite, every sample
+    // classified.
+    let m = Hammerstein::<R>::default();
+    let n = 2000;
+    let a: Vec<R> = (0..n)
+        .map(|i| {
+            let noise = ((i * 7919) % 101) as f64 / 100.0 - 0.5;
+            R::from_f64(if i % 400 < 200 { 1.5 } else { 0.2 } + 0.3 * noise)
+        })
+        .collect();
+    for w in [0usize, 3] {
+        let mut e = vec![R::zero(); n];
+        excitation_from_activation(
+            &m.dynamics,
+            R::from_f64(1e-3),
+            &a,
+            InversionOptions {
+                smoothing_half_width: w,
+            },
+            &mut e,
+        )
+        .unwrap();
+        for md in [
+            Modulation::Intensity {
+                frequency_hz: R::from_f64(20.0),
+            },
+            Modulation::Intensity {
+                frequency_hz: R::zero(),
+            },
+            Modulation::Frequency {
+                intensity: R::from_f64(40.0),
+                max_frequency_hz: R::from_f64(100.0),
+            },
+            Modulation::Frequency {
+                intensity: R::from_f64(5.0),
+                max_frequency_hz: R::from_f64(100.0),
+            },
+        ] {
+            let mut stim = vec![R::zero(); n];
+            let mut reach = vec![Reach::Reached; n];
+            let sum = stimulus_from_excitation(&m, md, &e, &mut stim, &mut reach).unwrap();
+            assert_eq!(sum.reached + sum.below_zero + sum.above_saturation, n);
+            assert!(stim.iter().all(|x| x.is_finite()), "{md:?}");
+        }
+    }
+}
+
+#[test]
+fn inversion_no_nan() {
+    sweep_inversion::<f64>();
+    sweep_inversion::<f32>();
+}
+
+#[test]
+fn thelen_fibre_held_at_minimum_is_not_mistaken_for_stiffness() {
+    // A musculotendon shorter than the tendon's slack length: the tendon is slack and
+    // the fibre is held at lmin. The stiffness probe must not split the substeps there
+    // (it once split every one 4096 times: 4.2 million RK4 steps for 0.1 s).
+    let p = ThelenParams::<f64>::new(1000.0, 0.1, 0.2, 0.3);
+    let first = HillInput {
+        t: 0.0,
+        drive: 0.5,
+        mtu_length: 0.12,
+        mtu_velocity: 0.0,
+    };
+    let mut s =
+        ThelenSimulator::new(&p, Tendon::Compliant, Drive::Excitation, first, None).unwrap();
+    for k in 1..=50 {
+        let o = s
+            .advance(HillInput {
+                t: k as f64 * 2e-3,
+                drive: 0.5,
+                mtu_length: 0.12,
+                mtu_velocity: 0.0,
+            })
+            .unwrap();
+        assert!(o.fiber_clamped && o.tendon_force == 0.0, "{o:?}");
+    }
+    let st = s.stats();
+    assert_eq!(st.stiffness_limit_reached, 0, "{st:?}");
+    assert!(st.rk4_steps <= 1100, "{st:?}");
+}

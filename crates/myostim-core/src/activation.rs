@@ -252,12 +252,22 @@ impl<T: Real> Default for LinearActivation<T> {
 }
 
 /// State of the second-order activation.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ActivationState<T = f64> {
     /// Activation a (dimensionless).
     pub a: T,
     /// Its rate ȧ (1/s).
     pub a_dot: T,
+}
+
+impl<T: Real> Default for ActivationState<T> {
+    /// At rest: a = 0, ȧ = 0.
+    fn default() -> Self {
+        ActivationState {
+            a: T::zero(),
+            a_dot: T::zero(),
+        }
+    }
 }
 
 impl<T: Real> LinearActivation<T> {

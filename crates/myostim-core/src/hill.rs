@@ -978,10 +978,24 @@ impl<T: Real> ThelenSimulator<T> {
         (a_dot, l_dot)
     }
 
+    /// True when the fibre sits at lmin and is held there (it would shorten further).
+    fn held_at_minimum(&self, p: &HillInput<T>, q: &HillInput<T>, t: T) -> bool {
+        let (drive, lmt) = Self::inputs_at(p, q, t);
+        let a = match self.drive {
+            Drive::Excitation => self.activation,
+            Drive::Activation => drive,
+        };
+        self.params
+            .compliant(a, self.fiber_length, lmt)
+            .fiber_clamped
+    }
+
     fn substep(&mut self, p: &HillInput<T>, q: &HillInput<T>, t0: T, h: T) {
         let mut parts: u32 = 1;
-        if self.tendon == Tendon::Compliant {
-            // Local stiffness of the fibre ODE by a one-sided difference.
+        if self.tendon == Tendon::Compliant && !self.held_at_minimum(p, q, t0) {
+            // Local stiffness of the fibre ODE by a one-sided difference. (A fibre held
+            // at lmin has velocity 0 while its neighbour above lmin shortens: that jump
+            // is not stiffness, and probing it would split every substep to the limit.)
             let d = self.params.optimal_fiber_length * T::epsilon().sqrt();
             let (_, v0) = self.rates(p, q, t0, self.activation, self.fiber_length);
             let (_, v1) = self.rates(p, q, t0, self.activation, self.fiber_length + d);
