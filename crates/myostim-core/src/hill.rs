@@ -978,26 +978,29 @@ impl<T: Real> ThelenSimulator<T> {
         (a_dot, l_dot)
     }
 
-    /// True when the fibre sits at lmin and is held there (it would shorten further).
-    fn held_at_minimum(&self, p: &HillInput<T>, q: &HillInput<T>, t: T) -> bool {
+    /// The compliant muscle at time `t` and the current state.
+    fn compliant_now(&self, p: &HillInput<T>, q: &HillInput<T>, t: T) -> HillOutput<T> {
         let (drive, lmt) = Self::inputs_at(p, q, t);
         let a = match self.drive {
             Drive::Excitation => self.activation,
             Drive::Activation => drive,
         };
-        self.params
-            .compliant(a, self.fiber_length, lmt)
-            .fiber_clamped
+        self.params.compliant(a, self.fiber_length, lmt)
     }
 
     fn substep(&mut self, p: &HillInput<T>, q: &HillInput<T>, t0: T, h: T) {
         let mut parts: u32 = 1;
-        if self.tendon == Tendon::Compliant && !self.held_at_minimum(p, q, t0) {
-            // Local stiffness of the fibre ODE by a one-sided difference. (A fibre held
-            // at lmin has velocity 0 while its neighbour above lmin shortens: that jump
-            // is not stiffness, and probing it would split every substep to the limit.)
+        let now = match self.tendon {
+            Tendon::Compliant => Some(self.compliant_now(p, q, t0)),
+            Tendon::Rigid => None,
+        };
+        // A fibre held at lmin has velocity 0 while its neighbour above lmin shortens:
+        // that jump is not stiffness, and probing it would split every substep to the
+        // limit. So only a free fibre is probed.
+        if let Some(o) = now.filter(|o| !o.fiber_clamped) {
+            // Local stiffness of the fibre ODE by a one-sided difference.
             let d = self.params.optimal_fiber_length * T::epsilon().sqrt();
-            let (_, v0) = self.rates(p, q, t0, self.activation, self.fiber_length);
+            let v0 = o.fiber_velocity;
             let (_, v1) = self.rates(p, q, t0, self.activation, self.fiber_length + d);
             let j = ((v1 - v0) / d).abs();
             let hj = (h * j).to_f64();
