@@ -42,6 +42,12 @@ pub enum Command {
     #[command(subcommand)]
     Muscle(MuscleCommand),
     /// Invert the Hammerstein activation: activation history → excitation → stimulus.
+    ///
+    /// Input columns: t_s (uniform sampling), activation. Output columns: t_s,
+    /// activation, excitation, the stimulus (amplitude_mA, pulse_width_us or
+    /// frequency_Hz), reach (0 reached, −1 below zero: lowest stimulus given, +1 above
+    /// saturation: saturating stimulus given). Unreachable samples are reported on
+    /// standard output; they are not an error.
     Invert(InvertArgs),
 }
 
@@ -292,11 +298,6 @@ pub struct DingArgs {
 }
 
 /// `myostim invert …`
-///
-/// Input columns: t_s (uniform sampling), activation. Output columns: t_s, activation,
-/// excitation, the stimulus (amplitude_mA, pulse_width_us or frequency_Hz), reach
-/// (0 reached, −1 below zero: lowest stimulus given, +1 above saturation: saturating
-/// stimulus given). Unreachable samples are reported on standard output, not an error.
 #[derive(Debug, clap::Args)]
 #[command(after_help = EXIT_CODES)]
 pub struct InvertArgs {
