@@ -47,6 +47,8 @@ import opensim as osim
 
 # OpenSim logs to ./opensim.log by default: keep the work tree clean.
 osim.Logger.removeFileSink()
+# The Manager logs every integration at info level: keep the output to this script's.
+osim.Logger.setLevelString("warn")
 
 OUT = Path(__file__).resolve().parents[1] / "tests" / "golden" / "opensim"
 DT = 0.002  # output grid (s); every piecewise-linear knot lies on it
