@@ -142,3 +142,17 @@ def test_fit_activation_scaling() -> None:
     assert abs(f["c1"] - 0.05) < 1e-12 and abs(f["c2"] - 1.3) < 1e-12
     with pytest.raises(myostim.IdentificationError, match="constant"):
         myostim.fit_activation_scaling(a_ref, np.full(40, 0.5))
+
+
+def test_thelen_without_velocity_differentiates_the_lengths() -> None:
+    # No mtu_velocity: the velocity comes from second-order differences of the lengths
+    # (2 ms samples of a 1 Hz sine), still within 1e-3 of OpenSim's rigid-tendon force.
+    p, d = load_reference("rigid_sine")
+    out = myostim.thelen2003_simulate(
+        d[:, 0], d[:, 1], d[:, 2],
+        max_isometric_force=1000.0, optimal_fiber_length=0.1, tendon_slack_length=0.2,
+        pennation_angle=0.25, tendon="rigid",
+    )
+    assert np.abs(out["mtu_velocity_m_s"] - d[:, 3]).max() < 1e-4
+    rel = np.abs(out["tendon_force"] - d[:, 8]) / np.maximum(np.abs(d[:, 8]), 1.0)
+    assert rel.max() < 1e-3, rel.max()

@@ -12,10 +12,11 @@
 //!    centred), because differentiation amplifies noise (the paper smooths too);
 //! 2. finite differences: central differences inside (`ȧ ≈ (a₊ − a₋)/2h`,
 //!    `ä ≈ (a₊ − 2a + a₋)/h²`), the second-order one-sided formulas at the two ends.
-//!    The paper differentiates by backward differences; for a recorded (offline) history
-//!    the central ones are the same stencil shifted by one sample, and their error is
-//!    O(h²) instead of O(h) with no half-sample lag. A history of fewer than three
-//!    samples is refused.
+//!    The paper differentiates by backward differences and interpolates the last values
+//!    with splines so that none is lost; for a recorded (offline) history the central
+//!    differences are the same stencil shifted by one sample, their error is O(h²)
+//!    instead of O(h) with no half-sample lag, and the one-sided formulas keep every
+//!    sample. A history of fewer than three samples is refused.
 //! 3. the regime (`Tr = Trise` or `Tfall`) from the sign of `ȧ` (as
 //!    [`LinearActivation::excitation`]).
 //!
