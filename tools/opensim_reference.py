@@ -31,7 +31,7 @@ OpenSim 4.6's Thelen2003Muscle implements neither `ignore_tendon_compliance` nor
   `MuscleFixedWidthPennationModel.calcFiberLength(l_MT, l_Ts)`) times cos(pennation).
 
 Columns (units in the names): t_s, the input (excitation or activation), mtu_length_m,
-mtu_velocity_m_s, then OpenSim's activation, fiber_length_m, fiber_velocity_m_s,
+mtu_velocity_m_s, then OpenSim's activation (opensim_activation), fiber_length_m, fiber_velocity_m_s,
 pennation_angle_rad, tendon_force_N, active_fiber_force_N, passive_fiber_force_N.
 Each file starts with `#` comment lines giving the case's muscle parameters.
 """
@@ -58,7 +58,7 @@ COLUMNS = [
     "INPUT",
     "mtu_length_m",
     "mtu_velocity_m_s",
-    "activation",
+    "opensim_activation",
     "fiber_length_m",
     "fiber_velocity_m_s",
     "pennation_angle_rad",

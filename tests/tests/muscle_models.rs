@@ -49,6 +49,18 @@ fn load(name: &str) -> Case {
             }
         } else if !header_seen {
             header_seen = true;
+            // The column indices below rely on this order.
+            let input = if kind == "compliant_excitation" {
+                "excitation"
+            } else {
+                "activation"
+            };
+            let want = format!(
+                "t_s,{input},mtu_length_m,mtu_velocity_m_s,opensim_activation,fiber_length_m,\
+                 fiber_velocity_m_s,pennation_angle_rad,tendon_force_N,active_fiber_force_N,\
+                 passive_fiber_force_N"
+            );
+            assert_eq!(line, want, "{name}: header");
         } else {
             rows.push(line.split(',').map(|x| x.parse().unwrap()).collect());
         }
