@@ -3,6 +3,7 @@
 //! myostim's exception classes; it computes nothing itself.
 
 mod errors;
+mod muscle;
 mod safety;
 
 use errors::{to_py, PatternError};
@@ -348,6 +349,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Pattern>()?;
     errors::register(m)?;
     safety::register(m)?;
+    muscle::register(m)?;
     m.add(
         "PULSE_WIDTH_CEILING_US",
         myostim_core::units::PULSE_WIDTH_CEILING_US,
