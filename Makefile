@@ -28,7 +28,7 @@ demo: setup-rust
 	    --pattern examples/patterns/quadriceps_ramp_20hz.json \
 	    --duration 5 --out out/demo_trajectory.csv
 
-test: setup-rust lint rust-test thumb python-test
+test: setup-rust lint rust-test thumb python-test firmware-test
 	@echo "make test: all passed"
 
 # The toolchain file names the channel, components and target; rustup installs what is
@@ -49,6 +49,13 @@ rust-test: setup-rust
 # The core must build for the MCU: no_std, no allocator.
 thumb: setup-rust
 	$(CARGO) build -p myostim-core --target $(THUMB) --release
+
+# The firmware under QEMU (mps2-an386): lints it for the target, plays every golden
+# pattern and compares the pulses and events with the host's byte for byte, runs the fault
+# cases (installs qemu-system-arm with apt-get when it is missing). docs/firmware.md.
+firmware-test: setup-rust
+	cd firmware && $(CARGO) clippy --release -- -D warnings
+	firmware/qemu-test.sh
 
 $(VENV)/.stamp: python/requirements-dev.txt
 	@if ! python3 -m venv --help >/dev/null 2>&1; then \

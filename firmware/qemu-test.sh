@@ -1,0 +1,158 @@
+#!/usr/bin/env bash
+# The firmware run as a test (called by `make firmware-test`): builds the host CLI and the
+# firmware, plays every golden pattern (tests/golden/supervise/*.json, in device form)
+# on the firmware under qemu-system-arm (mps2-an386), and checks that the pulses and
+# events it emits are byte for byte those of `myostim pattern supervise` on the host for
+# the same bytes; then runs the fault cases (corrupted patterns, limits violated, a
+# starved watchdog, a latched emergency stop, a panic, bad command lines) and checks
+# exit statuses and that nothing is emitted when it must not be.
+#
+# Usage: firmware/qemu-test.sh        (from anywhere; writes under target/firmware-test)
+set -euo pipefail
+root=$(cd "$(dirname "$0")/.." && pwd)
+fw="$root/firmware"
+out="$root/target/firmware-test"
+cargo=${CARGO:-cargo}
+
+if ! command -v qemu-system-arm >/dev/null; then
+  echo "installing qemu-system-arm"
+  if [ "$(id -u)" != 0 ]; then echo "qemu-system-arm is missing and this is not root: apt-get install qemu-system-arm" >&2; exit 1; fi
+  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq qemu-system-arm >/dev/null
+fi
+
+(cd "$root" && $cargo build --release -q -p myostim-cli)
+(cd "$fw" && $cargo build --release -q)
+cli="$root/target/release/myostim"
+elf="$fw/target/thumbv7em-none-eabihf/release/myostim-fw"
+rm -rf "$out"; mkdir -p "$out"
+
+passed=0; failed=0
+ok() { passed=$((passed + 1)); echo "ok   $1"; }
+fail() { failed=$((failed + 1)); echo "FAIL $1" >&2; }
+
+# run NAME [FIRMWARE ARGS...]: runs the firmware, log in $out/NAME.log, status in $rc.
+run() {
+  local name=$1; shift
+  local semi="enable=on,target=native,arg=myostim-fw"
+  for a in "$@"; do semi="$semi,arg=$a"; done
+  set +e
+  timeout 120 qemu-system-arm -cpu cortex-m4 -machine mps2-an386 -nographic \
+    -semihosting-config "$semi" -kernel "$elf" >"$out/$name.log" 2>"$out/$name.stderr"
+  rc=$?
+  set -e
+}
+
+# The firmware's pulse lines as the host's pulses CSV (and a check that each pulse is
+# charge-balanced: the second phase mirrors the first).
+pulses_csv() {
+  echo "t_us,channel,phase_width_us,interphase_gap_us,amplitude_mA,charge_nC"
+  awk -F, '$1=="p" { if ($4 != $7 || $5 != $8) { print "unbalanced pulse: " $0 > "/dev/stderr"; exit 1 }
+                     q = $4 * $5; printf "%s,%s,%s,%s,%d.%03d,%d.%03d\n", $2, $3, $4, $6, int($5/1000), $5%1000, int(q/1000), q%1000 }' "$1"
+}
+events_csv() {
+  echo "t_us,channel,event,requested,applied,limit,unit"
+  sed -n 's/^e,//p' "$1"
+}
+# The rows of a CSV (header kept) with t_us below $2.
+before() { awk -F, -v t="$2" 'NR==1 || $1+0 < t' "$1"; }
+npulses() { grep -c '^p,' "$1" || true; }
+status_is() { [ "$rc" = "$2" ] && ok "$1: exit status $2" || fail "$1: exit status $rc, expected $2 (log: $out/$1.log)"; }
+
+# 1. Golden patterns: firmware vs host, byte for byte.
+for json in "$root"/tests/golden/supervise/*.json; do
+  name=$(basename "$json" .json)
+  limits="${json%.json}.limits.toml"
+  enc=(); [ -f "$limits" ] && enc=(--limits "$limits")
+  "$cli" pattern encode "$json" "${enc[@]}" --out "$out/$name.bin" >/dev/null
+  "$cli" pattern supervise "$out/$name.bin" --out "$out/$name.host.pulses.csv" --events "$out/$name.host.events.csv" >/dev/null
+  run "$name" "$out/$name.bin"
+  status_is "$name" 0
+  pulses_csv "$out/$name.log" >"$out/$name.fw.pulses.csv"
+  events_csv "$out/$name.log" >"$out/$name.fw.events.csv"
+  n=$(($(wc -l <"$out/$name.host.pulses.csv") - 1)); m=$(($(wc -l <"$out/$name.host.events.csv") - 1))
+  if [ "$n" -gt 0 ] && cmp -s "$out/$name.host.pulses.csv" "$out/$name.fw.pulses.csv"; then
+    ok "$name: $n pulses identical to the host's"
+  else fail "$name: pulses differ from the host's ($out/$name.{host,fw}.pulses.csv)"; fi
+  if cmp -s "$out/$name.host.events.csv" "$out/$name.fw.events.csv"; then
+    ok "$name: $m events identical to the host's"
+  else fail "$name: events differ from the host's ($out/$name.{host,fw}.events.csv)"; fi
+  # The golden files are made with the pattern's limits file alone; the device plays
+  # within the stricter of its own (surface) limits and those, so only the patterns
+  # without a limits file are compared with them.
+  if [ -f "$limits" ]; then
+    echo "--   $name: golden file not compared (device limits: the stricter of the surface limits and $(basename "$limits"))"
+  elif cmp -s "${json%.json}.pulses.csv" "$out/$name.fw.pulses.csv"; then
+    ok "$name: pulses identical to the golden file"
+  else fail "$name: pulses differ from ${json%.json}.pulses.csv"; fi
+  grep -q '^w,' "$out/$name.log" && fail "$name: the log lost lines" || true
+done
+
+# 2. Corrupted patterns: refused whole, status 2, no pulse.
+good="$out/quadriceps_ramp_20hz.bin"
+size=$(stat -c %s "$good")
+refused() { # NAME EXPECTED-TEXT
+  status_is "$1" 2
+  local n; n=$(npulses "$out/$1.log")
+  [ "$n" = 0 ] && ok "$1: no pulse emitted" || fail "$1: $n pulses emitted"
+  grep -q "^x,pattern refused: .*$2" "$out/$1.log" && ok "$1: refused with '$2'" || fail "$1: no '$2' in $out/$1.log"
+}
+python3 - "$good" "$out" <<'PY'
+import sys, zlib
+src, out = sys.argv[1], sys.argv[2]
+b = bytearray(open(src, 'rb').read())
+c = bytearray(b); c[len(c) // 2] ^= 0x10                       # one flipped bit
+open(out + '/bad_crc.bin', 'wb').write(c)
+open(out + '/truncated.bin', 'wb').write(b[:len(b) - 7])         # cut short
+open(out + '/too_short.bin', 'wb').write(b[:3])
+v = bytearray(b[:-4]); v[0] = 2                                  # version 2, valid CRC
+open(out + '/wrong_version.bin', 'wb').write(v + zlib.crc32(bytes(v)).to_bytes(4, 'little'))
+t = bytearray(b[:-4]) + b'\x00'                                  # a trailing byte, valid CRC
+open(out + '/trailing.bin', 'wb').write(t + zlib.crc32(bytes(t)).to_bytes(4, 'little'))
+PY
+run bad_crc "$out/bad_crc.bin"; refused bad_crc "bad CRC"
+run truncated "$out/truncated.bin"; refused truncated "bad CRC"
+run too_short "$out/too_short.bin"; refused too_short "too short"
+run wrong_version "$out/wrong_version.bin"; refused wrong_version "version 2: this code reads version 1"
+run trailing "$out/trailing.bin"; refused trailing "1 bytes after the payload"
+# Limits violated: 120 mA against the device's 100 mA (encoded without limits, so the
+# host's encoder does not refuse it; the device does).
+"$cli" pattern encode "$fw/tests/over_limits.json" --out "$out/over_limits.bin" >/dev/null
+run over_limits "$out/over_limits.bin"; refused over_limits "breaks the limits"
+
+# 3. Faults while playing (the 5 s quadriceps ramp, 60 pulses on the host).
+host="$out/quadriceps_ramp_20hz.host.pulses.csv"
+fault_prefix() { # NAME CUT: pulses before CUT identical to the host's, none from CUT on
+  pulses_csv "$out/$1.log" >"$out/$1.fw.pulses.csv"
+  before "$host" "$2" >"$out/$1.want.pulses.csv"
+  local n; n=$(($(wc -l <"$out/$1.want.pulses.csv") - 1))
+  cmp -s "$out/$1.want.pulses.csv" "$out/$1.fw.pulses.csv" \
+    && ok "$1: the $n pulses before $2 µs identical to the host's, none after" \
+    || fail "$1: pulses differ from the host's before $2 µs ($out/$1.{want,fw}.pulses.csv)"
+}
+# Watchdog: the host link falls silent at 1 s; the 1 s timeout trips at 2 s.
+run watchdog "$good" --starve-at-us 1000000
+status_is watchdog 3
+grep -q '^e,2000000,,watchdog_trip,1001000,0,1000000,us$' "$out/watchdog.log" && ok "watchdog: tripped at 2000000 µs after 1001000 µs of silence" || fail "watchdog: no trip event at 2 s"
+grep -q '^z,2000000,watchdog$' "$out/watchdog.log" && ok "watchdog: outputs driven to zero at 2000000 µs" || fail "watchdog: outputs not driven to zero"
+fault_prefix watchdog 2000000
+# Emergency stop at 0.5 s; a re-arm at 0.8 s is refused: the stop latches.
+run estop "$good" --estop-at-us 500000 --rearm-at-us 800000
+status_is estop 3
+grep -q '^e,500000,,emergency_stop,' "$out/estop.log" && ok "estop: stop recorded at 500000 µs" || fail "estop: no stop event"
+grep -q '^z,500000,estop$' "$out/estop.log" && ok "estop: outputs driven to zero at 500000 µs" || fail "estop: outputs not driven to zero"
+grep -q '^e,800000,,rearm_refused,' "$out/estop.log" && ok "estop: re-arm at 800000 µs refused (latched)" || fail "estop: re-arm not refused"
+grep -q '^s,emitted 10,outputs disabled$' "$out/estop.log" && ok "estop: still stopped at the end" || fail "estop: not latched to the end"
+fault_prefix estop 500000
+# Panic: the handler drives the outputs to zero and exits with 101.
+run panic "$good" --panic-at-us 300000
+status_is panic 101
+grep -q '^z,,panic$' "$out/panic.log" && ok "panic: outputs driven to zero" || fail "panic: outputs not driven to zero"
+fault_prefix panic 300000
+
+# 4. Bad command lines and files: status 4, nothing played.
+run no_file "$out/does-not-exist.bin"; status_is no_file 4
+run bad_option "$good" --starve-at-us soon; status_is bad_option 4
+for c in no_file bad_option; do [ "$(npulses "$out/$c.log")" = 0 ] && ok "$c: no pulse emitted" || fail "$c: pulses emitted"; done
+
+echo "firmware-test: $passed passed, $failed failed"
+[ "$failed" = 0 ]
