@@ -434,6 +434,10 @@ struct MuscleDriver<'a, T: Real> {
     next: Option<Pulse<T>>,
     last: Option<Micros>,
     alpha: T,
+    /// `(t0, seconds from the last pulse to t0)` for the current `last`, so that the
+    /// eight evaluations of an RK4 sub-interval convert the µs offset once (the
+    /// conversion is f64, emulated on the MCU); the same value as computed afresh.
+    since0: Option<(Micros, T)>,
 }
 
 impl<'a, T: Real> MuscleDriver<'a, T> {
@@ -447,14 +451,31 @@ impl<'a, T: Real> MuscleDriver<'a, T> {
             next,
             last: None,
             alpha: T::zero(),
+            since0: None,
         }
+    }
+
+    /// Seconds from the last pulse to `t0` (`None`: no pulse yet).
+    #[inline]
+    fn since_t0(&self, t0: Micros) -> Option<T> {
+        let tp = self.last?;
+        Some(match self.since0 {
+            Some((t, s)) if t == t0 => s,
+            _ => Micros(t0.0.saturating_sub(tp.0)).seconds::<T>(),
+        })
+    }
+
+    /// Caches [`MuscleDriver::since_t0`] for the sub-intervals of a step from `t0`.
+    #[inline]
+    fn prepare(&mut self, t0: Micros) {
+        self.since0 = self.since_t0(t0).map(|s| (t0, s));
     }
 
     /// Seconds since the last pulse at time `t0 + local` (negative: none yet).
     #[inline]
     fn since(&self, t0: Micros, local: T) -> T {
-        match self.last {
-            Some(tp) => Micros(t0.0.saturating_sub(tp.0)).seconds::<T>() + local,
+        match self.since_t0(t0) {
+            Some(s0) => s0 + local,
             None => -T::one(),
         }
     }
@@ -474,10 +495,7 @@ impl<'a, T: Real> MuscleDriver<'a, T> {
 
     /// The next kink of Πc strictly after `local` and before `h` (s, step-local).
     fn next_kink(&self, p: &MuscleParams<T>, t0: Micros, local: T, h: T) -> Option<T> {
-        let since0 = match self.last {
-            Some(tp) => Micros(t0.0.saturating_sub(tp.0)).seconds::<T>(),
-            None => return None,
-        };
+        let since0 = self.since_t0(t0)?;
         let eps = T::from_f64(1.0e-9);
         for k in [p.tau_c, p.tau_c + p.tau_r] {
             let at = k - since0;
@@ -508,6 +526,7 @@ impl<'a, T: Real> MuscleDriver<'a, T> {
     fn apply_pulse(&mut self, p: &MuscleParams<T>) {
         if let Some(pulse) = self.next {
             self.last = Some(pulse.t);
+            self.since0 = None;
             self.alpha = p.recruitment(pulse.pulse_width);
             self.next = self.pulses.as_mut().and_then(Iterator::next);
         }
@@ -701,6 +720,8 @@ impl<'a, T: Real> KneeSimulator<'a, T> {
             if local >= h - tiny {
                 break;
             }
+            self.quadriceps.prepare(t0);
+            self.hamstrings.prepare(t0);
             // The end of this sub-interval: the nearest of the step's end, the next
             // pulse inside the step, and the kinks of Πc.
             let mut end = h;

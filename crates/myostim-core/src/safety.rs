@@ -674,7 +674,13 @@ fn ev(
 }
 
 fn ua_to_ma(x: u32) -> f64 {
-    f64::from(x) / 1000.0
+    // Whole mA (the usual case) without the division, emulated on the MCU: the same
+    // value, as x/1000 is then exact.
+    if x % 1000 == 0 {
+        f64::from(x / 1000)
+    } else {
+        f64::from(x) / 1000.0
+    }
 }
 
 impl Supervisor {

@@ -99,18 +99,10 @@ pub struct PulseCommand<T = f32> {
 
 /// The nearest whole number of units to `x·scale`, or `None` for NaN, ±∞ or a
 /// negative value; values beyond `u32::MAX` saturate (every limit is far below).
-#[inline]
+#[inline(always)]
 pub fn quantize<T: Real>(x: T, scale: f64) -> Option<u32> {
-    let v = x.to_f64();
-    if !v.is_finite() || v < 0.0 {
-        return None;
-    }
-    let q = libm::round(v * scale);
-    Some(if q >= 4_294_967_295.0 {
-        u32::MAX
-    } else {
-        q as u32
-    })
+    // f32: exact integer arithmetic, the same value as the f64 formulation (real.rs).
+    x.round_scaled_u32(scale)
 }
 
 #[cfg(test)]

@@ -115,14 +115,8 @@ impl<T: Real> Frequency<T> {
     /// Pulse timing is integer µs so that it is exact and identical in `f32` and `f64`.
     #[inline]
     pub fn period_us(self) -> Option<u64> {
-        let f = self.0.to_f64();
-        if f > 0.0 {
-            // f ≥ tiny positive ⇒ the quotient is finite; `as` saturates for huge values.
-            let p = libm::round(1.0e6 / f);
-            Some(if p < 1.0 { 1 } else { p as u64 })
-        } else {
-            None
-        }
+        // f32: exact integer arithmetic, the same value as the f64 formulation (real.rs).
+        self.0.period_us()
     }
 }
 
