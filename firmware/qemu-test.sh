@@ -42,17 +42,8 @@ run() {
   set -e
 }
 
-# The firmware's pulse lines as the host's pulses CSV (and a check that each pulse is
-# charge-balanced: the second phase mirrors the first).
-pulses_csv() {
-  echo "t_us,channel,phase_width_us,interphase_gap_us,amplitude_mA,charge_nC"
-  awk -F, '$1=="p" { if ($4 != $7 || $5 != $8) { print "unbalanced pulse: " $0 > "/dev/stderr"; exit 1 }
-                     q = $4 * $5; printf "%s,%s,%s,%s,%d.%03d,%d.%03d\n", $2, $3, $4, $6, int($5/1000), $5%1000, int(q/1000), q%1000 }' "$1"
-}
-events_csv() {
-  echo "t_us,channel,event,requested,applied,limit,unit"
-  sed -n 's/^e,//p' "$1"
-}
+# The firmware's log as the host's pulses and events CSV (log2csv.py).
+to_csv() { python3 "$fw/log2csv.py" "$out/$1.log" "$out/$1.fw.pulses.csv" "$out/$1.fw.events.csv"; }
 # The rows of a CSV (header kept) with t_us below $2.
 before() { awk -F, -v t="$2" 'NR==1 || $1+0 < t' "$1"; }
 npulses() { grep -c '^p,' "$1" || true; }
@@ -67,8 +58,7 @@ for json in "$root"/tests/golden/supervise/*.json; do
   "$cli" pattern supervise "$out/$name.bin" --out "$out/$name.host.pulses.csv" --events "$out/$name.host.events.csv" >/dev/null
   run "$name" "$out/$name.bin"
   status_is "$name" 0
-  pulses_csv "$out/$name.log" >"$out/$name.fw.pulses.csv"
-  events_csv "$out/$name.log" >"$out/$name.fw.events.csv"
+  to_csv "$name"
   n=$(($(wc -l <"$out/$name.host.pulses.csv") - 1)); m=$(($(wc -l <"$out/$name.host.events.csv") - 1))
   if [ "$n" -gt 0 ] && cmp -s "$out/$name.host.pulses.csv" "$out/$name.fw.pulses.csv"; then
     ok "$name: $n pulses identical to the host's"
@@ -122,7 +112,7 @@ run over_limits "$out/over_limits.bin"; refused over_limits "breaks the limits"
 # 3. Faults while playing (the 5 s quadriceps ramp, 60 pulses on the host).
 host="$out/quadriceps_ramp_20hz.host.pulses.csv"
 fault_prefix() { # NAME CUT: pulses before CUT identical to the host's, none from CUT on
-  pulses_csv "$out/$1.log" >"$out/$1.fw.pulses.csv"
+  to_csv "$1"
   before "$host" "$2" >"$out/$1.want.pulses.csv"
   local n; n=$(($(wc -l <"$out/$1.want.pulses.csv") - 1))
   cmp -s "$out/$1.want.pulses.csv" "$out/$1.fw.pulses.csv" \
@@ -130,17 +120,17 @@ fault_prefix() { # NAME CUT: pulses before CUT identical to the host's, none fro
     || fail "$1: pulses differ from the host's before $2 µs ($out/$1.{want,fw}.pulses.csv)"
 }
 # Watchdog: the host link falls silent at 1 s; the 1 s timeout trips at 2 s.
-run watchdog "$good" --starve-at-us 1000000
+run watchdog "$good" --starve-at-us 1000000; to_csv watchdog
 status_is watchdog 3
-grep -q '^e,2000000,,watchdog_trip,1001000,0,1000000,us$' "$out/watchdog.log" && ok "watchdog: tripped at 2000000 µs after 1001000 µs of silence" || fail "watchdog: no trip event at 2 s"
+grep -q '^2000000,,watchdog_trip,1001000,0,1000000,us$' "$out/watchdog.fw.events.csv" && ok "watchdog: tripped at 2000000 µs after 1001000 µs of silence" || fail "watchdog: no trip event at 2 s"
 grep -q '^z,2000000,watchdog$' "$out/watchdog.log" && ok "watchdog: outputs driven to zero at 2000000 µs" || fail "watchdog: outputs not driven to zero"
 fault_prefix watchdog 2000000
 # Emergency stop at 0.5 s; a re-arm at 0.8 s is refused: the stop latches.
-run estop "$good" --estop-at-us 500000 --rearm-at-us 800000
+run estop "$good" --estop-at-us 500000 --rearm-at-us 800000; to_csv estop
 status_is estop 3
-grep -q '^e,500000,,emergency_stop,' "$out/estop.log" && ok "estop: stop recorded at 500000 µs" || fail "estop: no stop event"
+grep -q '^500000,,emergency_stop,0,0,0,$' "$out/estop.fw.events.csv" && ok "estop: stop recorded at 500000 µs" || fail "estop: no stop event"
 grep -q '^z,500000,estop$' "$out/estop.log" && ok "estop: outputs driven to zero at 500000 µs" || fail "estop: outputs not driven to zero"
-grep -q '^e,800000,,rearm_refused,' "$out/estop.log" && ok "estop: re-arm at 800000 µs refused (latched)" || fail "estop: re-arm not refused"
+grep -q '^800000,,rearm_refused,0,0,0,$' "$out/estop.fw.events.csv" && ok "estop: re-arm at 800000 µs refused (latched)" || fail "estop: re-arm not refused"
 grep -q '^s,emitted 10,outputs disabled$' "$out/estop.log" && ok "estop: still stopped at the end" || fail "estop: not latched to the end"
 fault_prefix estop 500000
 # Panic: the handler drives the outputs to zero and exits with 101.

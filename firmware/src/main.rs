@@ -27,6 +27,7 @@
 #![no_main]
 
 mod output;
+mod report;
 mod semihost;
 
 use core::panic::PanicInfo;
@@ -34,10 +35,9 @@ use core::panic::PanicInfo;
 use cortex_m_rt::entry;
 use myostim_core::device::{self, DevicePattern};
 use myostim_core::knee::{KneeParams, KneeSimulator, MuscleInputs, SimConfig};
-use myostim_core::pattern::{Channel, Pattern, Sample, TrainShape};
+use myostim_core::pattern::Pattern;
 use myostim_core::safety::Limits;
 use myostim_core::stimulator::Stimulator;
-use myostim_core::units::{Current, Frequency, Micros, PulseWidth};
 
 use output::{EventQueue, Log, LoggedStage, OutputStage, ZeroReason};
 
@@ -130,36 +130,9 @@ fn parse<'c>(cmdline: &'c [u8], log: &mut Log) -> Option<Options<'c>> {
     Some(o)
 }
 
-/// The built-in demo pattern (played when no file is given): a 20 Hz quadriceps train
-/// at 40 mA whose width ramps 42 → 420 µs over 0.9 s, off at 3 s, ending at 5 s, put in
-/// device form here so that it goes through the same decoding as a file.
-fn demo_bytes(buf: &mut [u8]) -> Option<usize> {
-    let s = |t_ms: u64, pw: f32| -> Option<Sample<f32>> {
-        Some(Sample {
-            start: Micros(t_ms * 1000),
-            pulse_width: PulseWidth::new(pw).ok()?,
-            amplitude: Current::new(40.0).ok()?,
-            frequency: Frequency::new(20.0).ok()?,
-        })
-    };
-    let mut samples: heapless::Vec<Sample<f32>, 11> = heapless::Vec::new();
-    for k in 0..10u16 {
-        samples
-            .push(s(u64::from(k) * 100, 42.0 * f32::from(k + 1))?)
-            .ok()?;
-    }
-    samples.push(s(3000, 0.0)?).ok()?;
-    let ch = [Channel {
-        samples: &samples,
-        train: TrainShape::default(),
-    }];
-    let p = Pattern {
-        channels: &ch,
-        end: Micros(5_000_000),
-    };
-    let dp = DevicePattern::from_pattern(&p, None).ok()?;
-    device::encode(&dp, buf).ok()
-}
+/// The built-in demo pattern in device form (played when no file is given), written by
+/// `build.rs` with the core's encoder: it goes through the same decoding as a file.
+static DEMO: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/demo.bin"));
 
 /// The pulses' clock: the tick timer's count × the tick. Under QEMU the loop steps it
 /// once per iteration (QEMU's timing is not real time; a board waits for its timer).
@@ -177,7 +150,7 @@ fn play(dp: &DevicePattern, o: &Options<'_>, log: &mut Log) -> u32 {
     let mut stim = match Stimulator::new(&pattern, limits) {
         Ok(s) => s,
         Err(e) => {
-            log.line(format_args!("x,pattern refused: {e}"));
+            log.line(format_args!("x,pattern refused: {}", report::Play(&e)));
             return status::REFUSED;
         }
     };
@@ -194,7 +167,7 @@ fn play(dp: &DevicePattern, o: &Options<'_>, log: &mut Log) -> u32 {
         ) {
             Ok(k) => Some(k),
             Err(e) => {
-                log.line(format_args!("x,knee observer refused: {e}"));
+                log.line(format_args!("x,knee observer refused: {}", report::Sim(&e)));
                 return status::REFUSED;
             }
         }
@@ -259,7 +232,7 @@ fn play(dp: &DevicePattern, o: &Options<'_>, log: &mut Log) -> u32 {
                 }
                 Ok(false) => {}
                 Err(e) => {
-                    log.line(format_args!("w,knee observer stopped: {e}"));
+                    log.line(format_args!("w,knee observer stopped: {}", report::Sim(&e)));
                     knee = None;
                 }
             }
@@ -318,18 +291,12 @@ fn run(log: &mut Log) -> u32 {
                 return status::USAGE;
             }
         },
-        None => match demo_bytes(&mut file) {
-            Some(n) => file.get(..n).unwrap_or(&[]),
-            None => {
-                log.line(format_args!("x,the demo pattern does not encode"));
-                return status::USAGE;
-            }
-        },
+        None => DEMO,
     };
     let dp = match device::decode(bytes) {
         Ok(p) => p,
         Err(e) => {
-            log.line(format_args!("x,pattern refused: {e}"));
+            log.line(format_args!("x,pattern refused: {}", report::Decode(&e)));
             return status::REFUSED;
         }
     };

@@ -8,14 +8,17 @@
 //! p,T,CH,W1,A1,GAP,W2,A2      a pulse: leading edge T (µs), channel, first phase width
 //!                             (µs) and amplitude (µA), interphase gap (µs), second
 //!                             phase width (µs) and amplitude (µA)
-//! e,<events.csv row>          an event, exactly as `myostim pattern supervise --events`
-//!                             writes it: t_us,channel,event,requested,applied,limit,unit
+//! e,T,CH,NAME,REQ,APP,LIM,U  an event: time (µs), channel (empty: the device), reason,
+//!                             requested, applied and limit values as the 16 hex digits
+//!                             of their f64 bits, unit (as `myostim pattern supervise
+//!                             --events` names them)
 //! z,T,WHY                     every output driven to zero at T (µs): watchdog, estop,
 //!                             panic
 //! ```
 //!
-//! `firmware/qemu-test.sh` turns `p` lines into the host's pulses CSV and compares them
-//! byte for byte.
+//! `firmware/log2csv.py` turns a log into the host's pulses and events CSV, which
+//! `firmware/qemu-test.sh` compares with the host's byte for byte. Printing floats in
+//! hex keeps them exact and keeps float formatting (16 KiB of code) out of the flash.
 
 use core::fmt::Write;
 
@@ -91,17 +94,18 @@ impl Log {
         let _ = self.write_str("\n");
     }
 
-    /// Logs an event as the host's events CSV row.
+    /// Logs an event: `e,T,CH,NAME,REQ,APP,LIM,UNIT`, the three values as the bits of
+    /// their f64 in hex (exact; `log2csv.py` prints them as the host does).
     pub fn event(&mut self, e: &Event) {
         let ch = Channel(e.channel);
         self.line(format_args!(
-            "e,{},{},{},{},{},{},{}",
+            "e,{},{},{},{:016x},{:016x},{:016x},{}",
             e.t_us,
             ch,
             e.reason.name(),
-            e.requested,
-            e.applied,
-            e.limit,
+            e.requested.to_bits(),
+            e.applied.to_bits(),
+            e.limit.to_bits(),
             e.reason.unit()
         ));
     }
