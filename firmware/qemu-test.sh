@@ -3,7 +3,8 @@
 # firmware, plays every golden pattern (tests/golden/supervise/*.json, in device form)
 # on the firmware under qemu-system-arm (mps2-an386), and checks that the pulses and
 # events it emits are byte for byte those of `myostim pattern supervise` on the host for
-# the same bytes; then runs the fault cases (corrupted patterns, limits violated, a
+# the same bytes, and that its f32 knee observer prints exactly the host's f32 states
+# (tests/golden/firmware/*.knee_f32.txt); then runs the fault cases (corrupted patterns, limits violated, a
 # starved watchdog, a latched emergency stop, a panic, bad command lines) and checks
 # exit statuses and that nothing is emitted when it must not be.
 #
@@ -56,7 +57,7 @@ for json in "$root"/tests/golden/supervise/*.json; do
   enc=(); [ -f "$limits" ] && enc=(--limits "$limits")
   "$cli" pattern encode "$json" "${enc[@]}" --out "$out/$name.bin" >/dev/null
   "$cli" pattern supervise "$out/$name.bin" --out "$out/$name.host.pulses.csv" --events "$out/$name.host.events.csv" >/dev/null
-  run "$name" "$out/$name.bin"
+  run "$name" "$out/$name.bin" --knee
   status_is "$name" 0
   to_csv "$name"
   n=$(($(wc -l <"$out/$name.host.pulses.csv") - 1)); m=$(($(wc -l <"$out/$name.host.events.csv") - 1))
@@ -74,6 +75,14 @@ for json in "$root"/tests/golden/supervise/*.json; do
   elif cmp -s "${json%.json}.pulses.csv" "$out/$name.fw.pulses.csv"; then
     ok "$name: pulses identical to the golden file"
   else fail "$name: pulses differ from ${json%.json}.pulses.csv"; fi
+  # The f32 knee observer, bit for bit against the host's f32 (golden vectors written
+  # by tests/tests/firmware_knee_f32.rs).
+  knee="$root/tests/golden/firmware/$name.knee_f32.txt"
+  grep '^k,' "$out/$name.log" >"$out/$name.fw.knee_f32.txt" || true
+  k=$(wc -l <"$knee")
+  if [ "$k" -gt 0 ] && cmp -s "$knee" "$out/$name.fw.knee_f32.txt"; then
+    ok "$name: f32 knee observer identical to the host's ($k states, bits)"
+  else fail "$name: f32 knee observer differs from $knee"; fi
   grep -q '^w,' "$out/$name.log" && fail "$name: the log lost lines" || true
 done
 
