@@ -136,6 +136,7 @@ static DEMO: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/demo.bin"));
 
 /// The pulses' clock: the tick timer's count × the tick. Under QEMU the loop steps it
 /// once per iteration (QEMU's timing is not real time; a board waits for its timer).
+#[inline(never)]
 fn play(dp: &DevicePattern, o: &Options<'_>, log: &mut Log) -> u32 {
     let device_limits = Limits::default();
     let limits = match &dp.limits {
@@ -273,12 +274,10 @@ fn log_knee(log: &mut Log, k: &KneeSimulator<'_, f32>) {
     ));
 }
 
-fn run(log: &mut Log) -> u32 {
-    let mut cmd = [0u8; 512];
-    let cmdline = semihost::cmdline(&mut cmd).unwrap_or(&[]);
-    let Some(o) = parse(cmdline, log) else {
-        return status::USAGE;
-    };
+/// Reads (or takes the demo) and decodes the pattern: the file buffer lives in this
+/// frame only, gone before the pattern plays.
+#[inline(never)]
+fn load(o: &Options<'_>, log: &mut Log) -> Result<DevicePattern, u32> {
     let mut file = [0u8; MAX_FILE];
     let bytes: &[u8] = match o.pattern {
         Some(name) => match semihost::read_file(name, &mut file) {
@@ -288,25 +287,37 @@ fn run(log: &mut Log) -> u32 {
                     "x,{}: {e}",
                     core::str::from_utf8(name).unwrap_or("?")
                 ));
-                return status::USAGE;
+                return Err(status::USAGE);
             }
         },
         None => DEMO,
     };
-    let dp = match device::decode(bytes) {
-        Ok(p) => p,
-        Err(e) => {
-            log.line(format_args!("x,pattern refused: {}", report::Decode(&e)));
-            return status::REFUSED;
-        }
+    device::decode(bytes).map_err(|e| {
+        log.line(format_args!("x,pattern refused: {}", report::Decode(&e)));
+        status::REFUSED
+    })
+}
+
+fn run(log: &mut Log) -> u32 {
+    let mut cmd = [0u8; 512];
+    let cmdline = semihost::cmdline(&mut cmd).unwrap_or(&[]);
+    let Some(o) = parse(cmdline, log) else {
+        return status::USAGE;
     };
-    play(&dp, &o, log)
+    match load(&o, log) {
+        Ok(dp) => play(&dp, &o, log),
+        Err(code) => code,
+    }
 }
 
 #[entry]
 fn main() -> ! {
     let mut log = Log::new();
     let code = run(&mut log);
+    log.line(format_args!(
+        "m,stack_peak_bytes {}",
+        semihost::stack_peak_bytes()
+    ));
     log.line(format_args!("q,{code}"));
     log.flush();
     semihost::exit(code)

@@ -17,7 +17,7 @@ struct Milli(f64);
 impl Display for Milli {
     fn fmt(&self, f: &mut Formatter<'_>) -> Result {
         let x = self.0;
-        if !(x.abs() < 1.0e12) {
+        if x.is_nan() || x.abs() >= 1.0e12 {
             return f.write_str(if x.is_nan() { "NaN" } else { "(huge)" });
         }
         let m = libm_round(x * 1000.0) as i64;

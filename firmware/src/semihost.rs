@@ -179,3 +179,32 @@ pub extern "C" fn marker_knee_end() {
         )
     };
 }
+
+extern "C" {
+    /// The top of the stack (cortex-m-rt's `link.x`).
+    static _stack_start: u32;
+    /// The lowest address the stack may reach (the end of .bss and .data).
+    static _stack_end: u32;
+}
+
+/// The deepest the stack has been since reset (bytes): cortex-m-rt's `paint-stack`
+/// fills the stack region with `0xCCCC_CCCC` before `main`; the lowest word no longer
+/// holding it marks the peak (a word pushed with that exact value would be missed, so
+/// this is a lower bound by at most a few words).
+pub fn stack_peak_bytes() -> usize {
+    // Only the addresses of the linker symbols are taken.
+    let (top, bottom) = (
+        core::ptr::addr_of!(_stack_start) as usize,
+        core::ptr::addr_of!(_stack_end) as usize,
+    );
+    let mut a = bottom.next_multiple_of(4);
+    while a < top {
+        // SAFETY: an aligned word of RAM between the two linker symbols.
+        let v = unsafe { core::ptr::read_volatile(a as *const u32) };
+        if v != cortex_m_rt::STACK_PAINT_VALUE {
+            break;
+        }
+        a += 4;
+    }
+    top - a
+}

@@ -138,7 +138,7 @@ impl Real for f32 {
     #[inline(always)]
     fn round_scaled_u32(self, scale: f64) -> Option<u32> {
         // A constant after inlining: the test folds away.
-        if scale >= 1.0 && scale <= 1_048_576.0 && libm::trunc(scale) == scale {
+        if (1.0..=1_048_576.0).contains(&scale) && libm::trunc(scale) == scale {
             round_scaled_u32_f32_exact(self, scale as u32)
         } else {
             round_scaled_u32_f64(f64::from(self), scale)
@@ -282,11 +282,11 @@ pub(crate) fn period_us_f64(f: f64) -> Option<u64> {
 }
 
 /// [`Real::period_us`] for `f32` in integers, where that is the same value: with
-/// `f = m·2^e`, `10^6/f = N/D` exactly (`N = 10^6·2^-e`, `D = m`, or `N = 10^6`,
-/// `D = m·2^e`), rounded half up as `(2N + D) / 2D`. The `f64` quotient differs from
+/// `f = m·2^e`, `10^6/f = N/D` exactly (`N = 10^6·2^-e`, `D = m`), rounded half up as
+/// `⌊(2N + D) / 2D⌋`. The `f64` quotient differs from
 /// `N/D` by at most `N/D·2^-53`, and `N/D` is either a half-integer (then exact in `f64`
 /// too) or at least `1/2D` from one; so for `N < 2^52` both round alike. `None` outside
-/// that range (f < 2^-9 Hz or f ≥ 2^63 Hz, NaN, ±∞, f ≤ 0): the caller uses `f64`.
+/// that range (f < 2^-9 Hz, NaN, ±∞, f ≤ 0): the caller uses `f64`.
 #[inline]
 fn period_us_f32_exact(f: f32) -> Option<u64> {
     let bits = f.to_bits();
@@ -297,21 +297,33 @@ fn period_us_f32_exact(f: f32) -> Option<u64> {
     if exp == 0 || exp == 0xff {
         return None; // subnormal (far below 2^-9 Hz), NaN, ∞
     }
-    let m = u64::from((bits & 0x007f_ffff) | 0x0080_0000);
+    let m = (bits & 0x007f_ffff) | 0x0080_0000;
     let e = exp - 150;
-    let (n, d) = if e <= 0 {
-        if e < -32 {
-            return None;
+    if e > 0 {
+        // f ≥ 2^24 Hz: 10^6/f < 0.06 rounds to 0, so the period is the minimum, 1 µs.
+        return Some(1);
+    }
+    if e < -32 {
+        return None;
+    }
+    // 10^6/f = N/D with N = 10^6·2^-e < 2^52, D = m < 2^24; p = ⌊(2N + D) / 2D⌋ < 2^30.
+    let x = (1_000_000u64 << e.unsigned_abs()) * 2 + u64::from(m);
+    let y = 2 * m;
+    // p from the hardware f32 quotient, corrected with exact 32×32-bit products (a u64
+    // division is a few hundred instructions on the MCU; the estimate is off by at most
+    // p·2^-23 + 1, so a few steps at most).
+    let mut p = (1.0e6f32 / f) as u32;
+    let above = |p: u32| u64::from(p) * u64::from(y) > x;
+    for _ in 0..128 {
+        if p > 0 && above(p) {
+            p -= 1;
+        } else if !above(p + 1) {
+            p += 1;
+        } else {
+            return Some(u64::from(p.max(1)));
         }
-        (1_000_000u64 << e.unsigned_abs(), m)
-    } else {
-        if e > 39 {
-            return None;
-        }
-        (1_000_000u64, m << e)
-    };
-    let p = (2 * n + d) / (2 * d);
-    Some(p.max(1))
+    }
+    Some((x / u64::from(y)).max(1))
 }
 
 /// Sine and cosine of `x` (rad) in `f32` arithmetic only, for |x| ≤ 8192 (Cody–Waite
@@ -320,13 +332,13 @@ fn period_us_f32_exact(f: f32) -> Option<u64> {
 /// 2 ulp plus 2^-27 absolute of the correctly rounded value over the range (test below).
 #[inline]
 fn sin_cos_f32(x: f32) -> Option<(f32, f32)> {
-    if !(x.abs() <= 8192.0) {
+    if x.is_nan() || x.abs() > 8192.0 {
         return None;
     }
     const FRAC_2_PI: f32 = core::f32::consts::FRAC_2_PI;
     // π/2 = P1 + P2 + P3, P1 and P2 with few enough bits that k·P1 and k·P2 are exact.
     const P1: f32 = 1.570_312_5;
-    const P2: f32 = 4.837_512_969_970_703e-4;
+    const P2: f32 = 4.837_513e-4; // = 4.837512969970703125e-4 exactly
     const P3: f32 = 7.549_79e-8;
     // Round to nearest by the 1.5·2^23 trick (|x·2/π| < 2^22 here).
     const MAGIC: f32 = 12_582_912.0;
@@ -443,7 +455,7 @@ mod tests {
         let mut wide = 0.0f32;
         let mut x = -8192.0f32;
         while x <= 8192.0 {
-            check(x, 7.450_580_6e-9, &mut wide); // 2^-27
+            check(x, 1.0 / 134_217_728.0, &mut wide); // 2^-27
             x += 0.0137;
         }
         assert!(wide <= 2.0, "worst {wide} ulp + 2^-27 within ±8192");
