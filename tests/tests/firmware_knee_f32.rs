@@ -122,13 +122,15 @@ fn f32_knee_observer_matches_its_golden_vectors() {
         let p = StimPattern::load(case).unwrap();
         let (lines, _) = observer(&p);
         let name = case.file_stem().unwrap().to_string_lossy().into_owned();
-        let path = golden().join("firmware").join(format!("{name}.knee_f32.txt"));
+        let path = golden()
+            .join("firmware")
+            .join(format!("{name}.knee_f32.txt"));
         if bless {
             std::fs::write(&path, &lines).unwrap();
             continue;
         }
-        let want = std::fs::read_to_string(&path)
-            .unwrap_or_else(|_| panic!("missing {}", path.display()));
+        let want =
+            std::fs::read_to_string(&path).unwrap_or_else(|_| panic!("missing {}", path.display()));
         assert!(
             lines == want,
             "{}: the f32 knee observer differs from its golden vectors",
@@ -155,6 +157,10 @@ fn f32_knee_observer_tracks_the_f64_model() {
         assert!(worst < 1e-4, "{}: {worst} rad apart", case.display());
         // The model moved (the patterns stimulate): not a trivially equal rest state.
         let moved = a64.iter().map(|&b| (b - a64[0]).abs()).fold(0.0, f64::max);
-        assert!(moved > 0.05, "{}: the knee moved only {moved} rad", case.display());
+        assert!(
+            moved > 0.05,
+            "{}: the knee moved only {moved} rad",
+            case.display()
+        );
     }
 }
