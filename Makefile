@@ -3,7 +3,8 @@
 #   make demo   release build; simulates the default knee under a 20 Hz quadriceps train
 #               ramping to 420 µs; prints the final angle; writes out/demo_trajectory.csv
 #   make test   every test: formatting and lints, cargo test for the workspace, the core
-#               built (and linted) for the Cortex-M4F target, the Python wheel and pytest
+#               built (and linted) for the Cortex-M4F target, the Python wheel and pytest,
+#               and the firmware run under QEMU (make firmware-test)
 #
 # Each target installs what it needs (the rustup target and components, a Python venv
 # with maturin, numpy and pytest), so a fresh machine needs nothing else.
