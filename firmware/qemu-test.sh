@@ -141,6 +141,7 @@ grep -q '^500000,,emergency_stop,0,0,0,$' "$out/estop.fw.events.csv" && ok "esto
 grep -q '^z,500000,estop$' "$out/estop.log" && ok "estop: outputs driven to zero at 500000 µs" || fail "estop: outputs not driven to zero"
 grep -q '^800000,,rearm_refused,0,0,0,$' "$out/estop.fw.events.csv" && ok "estop: re-arm at 800000 µs refused (latched)" || fail "estop: re-arm not refused"
 grep -q '^s,emitted 10,outputs disabled$' "$out/estop.log" && ok "estop: still stopped at the end" || fail "estop: not latched to the end"
+[ "$(grep -c '^z,' "$out/estop.log")" = 1 ] && ok "estop: outputs zeroed once, never re-enabled" || fail "estop: outputs zeroed more than once"
 fault_prefix estop 500000
 # Panic: the handler drives the outputs to zero and exits with 101.
 run panic "$good" --panic-at-us 300000

@@ -202,8 +202,8 @@ fn play(dp: &DevicePattern, o: &Options<'_>, log: &mut Log) -> u32 {
             stim.supervisor()
                 .emergency_stop(now, &mut |e: &_| events.push(e));
         }
-        if o.rearm_at_us == Some(now) {
-            stim.supervisor().rearm(now, &mut |e: &_| events.push(e));
+        // A re-arm request (refused, with an event, while the e-stop is latched).
+        if o.rearm_at_us == Some(now) && stim.supervisor().rearm(now, &mut |e: &_| events.push(e)) {
             zeroed = false;
         }
         semihost::marker_begin();
