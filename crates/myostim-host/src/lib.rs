@@ -13,6 +13,7 @@
 #![deny(missing_docs)]
 
 pub mod error;
+pub mod identify;
 pub mod io;
 pub mod limits;
 pub mod model;
