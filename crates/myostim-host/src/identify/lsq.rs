@@ -324,6 +324,16 @@ fn identifiability<const N: usize>(
             }
         }
     }
+    for (i, row) in inv.iter().enumerate() {
+        // The variance inflation factor: how much the correlation with the other
+        // parameters inflates this one's variance.
+        if !(row[i] < 1e10) {
+            return Err(Error::Identification(format!(
+                "{}: confounded with the other fitted parameters in this trial (variance inflation {:.1e}; the data determine only a combination of them)",
+                names[i], row[i]
+            )));
+        }
+    }
     let m = r.len();
     let dof = m.saturating_sub(N).max(1) as f64;
     let sigma2 = r.iter().map(|d| d.v * d.v).sum::<f64>() / dof;
@@ -331,6 +341,13 @@ fn identifiability<const N: usize>(
     for i in 0..N {
         // Var(ln x_i) = σ²·inv_ii/h_ii, so se(x_i) = |x_i|·sqrt(that).
         se[i] = x[i].abs() * (sigma2 * inv[i][i] / h[i][i]).max(0.0).sqrt();
+        if !(se[i] <= x[i].abs()) {
+            return Err(Error::Identification(format!(
+                "{}: the data determine it only to ±{:.0} % (relative standard error above 100 %): too little excitation of it in this trial",
+                names[i],
+                100.0 * se[i] / x[i].abs().max(1e-300)
+            )));
+        }
     }
     Ok(se)
 }

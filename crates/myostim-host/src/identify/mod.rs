@@ -410,19 +410,12 @@ fn passive(protocol: &Protocol, model: &mut KneeParams<f64>) -> Result<StepRepor
     let x = lsq::linear_lsq(&a, &s.torque_n_m, &[0.0, -1000.0], &[1000.0, 1000.0])?;
     let k = x[0].hypot(x[1]);
     let rest = x[0].atan2(x[1]);
+    let static_rest = rest;
     if !(k > 1e-6) {
         return Err(Error::Identification(
             "joint.static_torque_N_m: the static torques are all zero, so K and the rest angle cannot be determined".into(),
         ));
     }
-    model.joint.static_torque = k;
-    model.joint.rest_angle = rest;
-    let fit: Vec<f64> = s
-        .angle_deg
-        .iter()
-        .map(|d| k * (rest - d.to_radians()).sin())
-        .collect();
-    let (static_nr, static_rms) = nrmsd(&fit, &s.torque_n_m);
 
     let p = need(&protocol.pendulum, protocol::files::PENDULUM, Step::Passive)?;
     let (j0, b0, wn, zeta) = pendulum_guess(p, rest.to_degrees(), k)?;
@@ -433,21 +426,28 @@ fn passive(protocol: &Protocol, model: &mut KneeParams<f64>) -> Result<StepRepor
         &vec![0.0; p.t_s.len()],
     )?;
     let release = p.angle_deg[0].to_radians();
-    let base = *model;
+    let mut base = *model;
+    base.joint.static_torque = k;
+    base.joint.rest_angle = rest;
+    // The goniometer sees the rest angle directly (where the swing settles), far more
+    // precisely than the static torques do: θ0 is refitted with J, B and the release
+    // angle (K fixed), and K is then refitted given θ0.
     let fit = lsq::levenberg_marquardt(
         [
             "joint.inertia_kg_m2",
             "joint.damping_N_m_s_per_rad",
             "pendulum release angle (rad)",
+            "joint.rest_angle_rad",
         ],
-        [j0.clamp(0.011, 9.9), b0.clamp(0.0, 99.0), release],
-        [0.01, 0.0, 0.0],
-        [10.0, 100.0, core::f64::consts::PI],
+        [j0.clamp(0.011, 9.9), b0.clamp(0.0, 99.0), release, rest],
+        [0.01, 0.0, 0.0, 0.0],
+        [10.0, 100.0, core::f64::consts::PI, core::f64::consts::PI],
         60,
         |x| {
-            let mut m: KneeParams<Dual<3>> = base.cast();
+            let mut m: KneeParams<Dual<4>> = base.cast();
             m.joint.inertia = Dual::input(x[0], 0);
             m.joint.damping = Dual::input(x[1], 1);
+            m.joint.rest_angle = Dual::input(x[3], 3);
             let th = knee_angles(&m, &pattern, Some(Dual::input(x[2], 2)), &p.t_s)?;
             Ok(th
                 .iter()
@@ -456,17 +456,46 @@ fn passive(protocol: &Protocol, model: &mut KneeParams<f64>) -> Result<StepRepor
                 .collect())
         },
     )?;
-    model.joint.inertia = fit.x[0];
-    model.joint.damping = fit.x[1];
+    let rest = fit.x[3];
+    // K given θ0: one-parameter bounded linear least squares on the static torques.
+    let a: Vec<Vec<f64>> = s
+        .angle_deg
+        .iter()
+        .map(|d| vec![(rest - d.to_radians()).sin()])
+        .collect();
+    let k_new = lsq::linear_lsq(&a, &s.torque_n_m, &[0.0], &[1000.0])?[0];
+    if !(k_new > 1e-6) {
+        return Err(Error::Identification(
+            "joint.static_torque_N_m: the static torques do not pull the leg towards the rest angle the pendulum shows, so K cannot be determined".into(),
+        ));
+    }
+    // The pendulum determines K/J and B/J: J and B scale with K.
+    let ratio = k_new / k;
+    let k = k_new;
+    model.joint.static_torque = k;
+    model.joint.rest_angle = rest;
+    model.joint.inertia = fit.x[0] * ratio;
+    model.joint.damping = fit.x[1] * ratio;
+    let fit_static: Vec<f64> = s
+        .angle_deg
+        .iter()
+        .map(|d| k * (rest - d.to_radians()).sin())
+        .collect();
+    let (static_nr, static_rms) = nrmsd(&fit_static, &s.torque_n_m);
+    let (static_rest, fit) = (static_rest, fit);
     let sim: Vec<f64> = fit.residuals.iter().zip(&p.angle_deg).map(|(r, d)| r + d).collect();
     let (nr, rms) = nrmsd(&sim, &p.angle_deg);
     Ok(StepReport {
         step: "passive".into(),
         estimates: vec![
             est("joint.static_torque_N_m", k, None),
-            est("joint.rest_angle_rad", rest, None),
-            est("joint.inertia_kg_m2", fit.x[0], Some(fit.std_errors[0])),
-            est("joint.damping_N_m_s_per_rad", fit.x[1], Some(fit.std_errors[1])),
+            est("joint.rest_angle_rad", rest, Some(fit.std_errors[3])),
+            est("joint.inertia_kg_m2", fit.x[0] * ratio, Some(fit.std_errors[0] * ratio)),
+            est(
+                "joint.damping_N_m_s_per_rad",
+                fit.x[1] * ratio,
+                Some(fit.std_errors[1] * ratio),
+            ),
         ],
         residual_rms: rms,
         residual_unit: "deg",
@@ -484,8 +513,10 @@ fn passive(protocol: &Protocol, model: &mut KneeParams<f64>) -> Result<StepRepor
                 "pendulum, linearised analysis: natural frequency {wn:.4} rad/s, damping ratio {zeta:.4}, giving J = {j0:.4} kg·m², B = {b0:.4} N·m·s/rad before the nonlinear refinement"
             ),
             format!(
-                "pendulum release angle {:.3}° (fitted)",
-                fit.x[2].to_degrees()
+                "pendulum release angle {:.3}° (fitted); rest angle from the static torques alone {:.3}°, from the pendulum {:.3}° (kept)",
+                fit.x[2].to_degrees(),
+                static_rest.to_degrees(),
+                rest.to_degrees()
             ),
         ],
     })

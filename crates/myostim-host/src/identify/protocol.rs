@@ -115,6 +115,10 @@ pub struct Noise {
     pub angle_deg: f64,
     /// Dynamometer noise on a static torque reading (N·m).
     pub torque_n_m: f64,
+    /// Error of an isometric plateau torque (N·m): contraction-to-contraction
+    /// variability of the mean over the plateau window (the sensor's own noise averages
+    /// out over the window's 500 samples).
+    pub plateau_torque_n_m: f64,
     /// Error of an estimated muscle-tendon length (m).
     pub length_m: f64,
 }
@@ -124,15 +128,16 @@ impl Noise {
     pub const NONE: Noise = Noise {
         angle_deg: 0.0,
         torque_n_m: 0.0,
+        plateau_torque_n_m: 0.0,
         length_m: 0.0,
     };
     /// The levels this project calls realistic: goniometer 0.5°, dynamometer 0.5 N·m
-    /// per static reading (for an isometric plateau the mean of 500 samples at 1 kHz,
-    /// the noise is taken as this per-reading value, i.e. not averaged down: drift and
-    /// ripple dominate a plateau's error), lengths 1 mm.
+    /// per static reading, 0.2 N·m between isometric plateaus (about 2–3 % of the
+    /// default model's plateau torques), lengths 1 mm.
     pub const REALISTIC: Noise = Noise {
         angle_deg: 0.5,
         torque_n_m: 0.5,
+        plateau_torque_n_m: 0.2,
         length_m: 1.0e-3,
     };
 }
@@ -203,12 +208,12 @@ pub mod design {
     pub const PENDULUM_S: f64 = 5.0;
     /// Sampling interval of the goniometer (s): 100 Hz, as paper 1.
     pub const ANGLE_SAMPLE_S: f64 = 0.01;
-    /// (c) angles of the force–length contractions (degrees).
+    /// (c) angles of the force–length contractions: 20° to 100° in 5° steps (degrees).
     pub fn force_length_angles_deg() -> Vec<f64> {
-        (0..=8).map(|i| 20.0 + 10.0 * i as f64).collect()
+        (0..=16).map(|i| 20.0 + 5.0 * i as f64).collect()
     }
     /// (c) the one stimulation level of the force–length contractions (µs).
-    pub const FORCE_LENGTH_PW_US: f64 = 300.0;
+    pub const FORCE_LENGTH_PW_US: f64 = 400.0;
     /// Stimulation frequency of every trial (Hz), as paper 1.
     pub const FREQUENCY_HZ: f64 = 20.0;
     /// Stimulation amplitude written in the dynamic trials (mA).
@@ -288,8 +293,7 @@ pub fn simulate_protocol(model: &KneeParams<f64>, options: &ProtocolOptions) -> 
 
     let t_s = times(design::PENDULUM_S);
     let off = vec![0.0; t_s.len()];
-    let hz = vec![design::FREQUENCY_HZ; t_s.len()];
-    let pattern = pattern_from_columns(&t_s, &off, &hz, &off)?;
+    let pattern = pattern_from_columns(&t_s, &off, &vec![design::FREQUENCY_HZ; t_s.len()], &off)?;
     let angles = knee_angles(
         model,
         &pattern,
@@ -300,7 +304,7 @@ pub fn simulate_protocol(model: &KneeParams<f64>, options: &ProtocolOptions) -> 
         angle_deg: angles.iter().map(|a| a + g.sample(n.angle_deg)).collect(),
         t_s,
         pulse_width_us: off.clone(),
-        frequency_hz: hz,
+        frequency_hz: off.clone(),
         amplitude_ma: off,
     };
 
@@ -308,7 +312,7 @@ pub fn simulate_protocol(model: &KneeParams<f64>, options: &ProtocolOptions) -> 
         let mut torque = Vec::with_capacity(angles.len());
         for (a, pw) in angles.iter().zip(&pws) {
             let t = isometric_plateau(q, a.to_radians(), *pw, design::FREQUENCY_HZ)?;
-            torque.push(t + g.sample(n.torque_n_m));
+            torque.push(t + g.sample(n.plateau_torque_n_m));
         }
         Ok(IsometricTrial {
             frequency_hz: vec![design::FREQUENCY_HZ; angles.len()],
