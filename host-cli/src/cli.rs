@@ -38,6 +38,10 @@ pub enum Command {
     /// Stimulation limits: print the defaults as an editable file.
     #[command(subcommand)]
     Limits(LimitsCommand),
+    /// Identify a subject's knee model from a protocol folder (paper 1 §2.3.3), or
+    /// simulate a whole protocol from a known model.
+    #[command(subcommand)]
+    Identify(IdentifyCommand),
 }
 
 /// `myostim model …`
@@ -176,4 +180,92 @@ pub enum LimitsCommand {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+}
+
+/// `myostim identify …` (protocol folder layout and CSV formats: docs/identification.md).
+#[derive(Debug, Subcommand)]
+pub enum IdentifyCommand {
+    /// (a) Quadriceps length at extension and moment arm from geometry.csv.
+    #[command(after_help = EXIT_CODES)]
+    Geometry(IdentifyArgs),
+    /// (b) K and rest angle from passive_static.csv, J and B from pendulum.csv.
+    #[command(after_help = EXIT_CODES)]
+    Passive(IdentifyArgs),
+    /// (c) Force–length shape b and MTU rest length from force_length.csv.
+    #[command(after_help = EXIT_CODES)]
+    ForceLength(IdentifyArgs),
+    /// (d) Recruitment slope c2 and inflexion c3 from recruitment.csv.
+    #[command(after_help = EXIT_CODES)]
+    Recruitment(IdentifyArgs),
+    /// (e) Fcm, Kcm, Uc, Ur from the dynamic trial dynamic.csv.
+    #[command(after_help = EXIT_CODES)]
+    Mechanical(IdentifyArgs),
+    /// (f) Fcm alone from dynamic_repeat.csv, the dynamic trial in a later session.
+    #[command(after_help = EXIT_CODES)]
+    FcmUpdate(IdentifyArgs),
+    /// (a)–(e) in order, then (c)–(e) again with the updated dynamics.
+    #[command(after_help = EXIT_CODES)]
+    All(IdentifyArgs),
+    /// Write every trial of the protocol, simulated from a known model.
+    #[command(after_help = EXIT_CODES)]
+    SimulateProtocol(SimulateProtocolArgs),
+}
+
+/// Arguments of an identification step.
+#[derive(Debug, clap::Args)]
+pub struct IdentifyArgs {
+    /// The protocol folder (one CSV file per trial).
+    #[arg(long)]
+    pub data: PathBuf,
+    /// The starting model (TOML file, or `default`): parameters a step does not
+    /// identify are kept from it.
+    #[arg(long, default_value = "default")]
+    pub model: String,
+    /// Where to write the identified model (TOML, written atomically).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Where to write the report (JSON: per step the estimates, residual, NRMSD).
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+}
+
+/// Noise presets of a simulated protocol.
+#[derive(Debug, Clone, Copy, ValueEnum, PartialEq, Eq)]
+pub enum NoisePreset {
+    /// No noise.
+    None,
+    /// Goniometer 0.5°, static torque 0.5 N·m, isometric plateau 0.2 N·m, length 1 mm.
+    Realistic,
+}
+
+/// `myostim identify simulate-protocol …`
+#[derive(Debug, clap::Args)]
+pub struct SimulateProtocolArgs {
+    /// The known model (TOML file, or `default`).
+    #[arg(long, default_value = "default")]
+    pub model: String,
+    /// Measurement noise preset.
+    #[arg(long, value_enum, default_value = "none")]
+    pub noise: NoisePreset,
+    /// Override the preset's goniometer noise (degrees, standard deviation).
+    #[arg(long)]
+    pub angle_noise_deg: Option<f64>,
+    /// Override the preset's static torque noise (N·m, standard deviation).
+    #[arg(long)]
+    pub torque_noise_n_m: Option<f64>,
+    /// Override the preset's isometric plateau torque noise (N·m, standard deviation).
+    #[arg(long)]
+    pub plateau_noise_n_m: Option<f64>,
+    /// Override the preset's length noise (m, standard deviation).
+    #[arg(long)]
+    pub length_noise_m: Option<f64>,
+    /// Seed of the noise (the same seed writes the same files).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Fcm of the later session (dynamic_repeat.csv) as a fraction of the model's.
+    #[arg(long, default_value_t = 0.75)]
+    pub later_fcm_factor: f64,
+    /// The folder to write the trials into (created if needed).
+    #[arg(long)]
+    pub out: PathBuf,
 }

@@ -1,5 +1,6 @@
 //! One file per subcommand.
 
+mod identify;
 mod limits;
 mod model;
 mod pattern;
@@ -14,5 +15,6 @@ pub fn run(cli: &Cli) -> anyhow::Result<()> {
         Command::Simulate(args) => simulate::run(args, cli.quiet),
         Command::Pattern(p) => pattern::run(p, cli.quiet),
         Command::Limits(l) => limits::run(l),
+        Command::Identify(i) => identify::run(i, cli.quiet),
     }
 }

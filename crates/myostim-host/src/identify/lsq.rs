@@ -122,6 +122,10 @@ pub enum FitStatus {
     Converged,
     /// The iteration limit was reached first.
     MaxIterations,
+    /// Clarabel could not solve a damped subproblem even with more damping; the last
+    /// accepted point is returned (typically already at the minimum, where the
+    /// subproblem's data are at rounding level).
+    Stalled,
 }
 
 impl FitStatus {
@@ -130,6 +134,7 @@ impl FitStatus {
         match self {
             FitStatus::Converged => "converged",
             FitStatus::MaxIterations => "max_iterations",
+            FitStatus::Stalled => "stalled",
         }
     }
 }
@@ -214,6 +219,7 @@ pub(crate) fn levenberg_marquardt<const N: usize>(
         }
         let mut accepted = false;
         let mut tiny_step = false;
+        let mut subproblem_failures = 0;
         for _ in 0..40 {
             let mut hd = h.clone();
             for (i, row) in hd.iter_mut().enumerate() {
@@ -221,7 +227,14 @@ pub(crate) fn levenberg_marquardt<const N: usize>(
             }
             let lo_d: Vec<f64> = (0..N).map(|j| (lo[j] - x[j]) / scale[j]).collect();
             let hi_d: Vec<f64> = (0..N).map(|j| (hi[j] - x[j]) / scale[j]).collect();
-            let delta = box_qp(&hd, &g, &lo_d, &hi_d)?;
+            let delta = match box_qp(&hd, &g, &lo_d, &hi_d) {
+                Ok(d) => d,
+                Err(_) => {
+                    subproblem_failures += 1;
+                    lambda *= 5.0;
+                    continue;
+                }
+            };
             let step = delta.iter().fold(0.0f64, |m, d| m.max(d.abs()));
             if step < 1e-10 {
                 tiny_step = true;
@@ -250,7 +263,11 @@ pub(crate) fn levenberg_marquardt<const N: usize>(
             lambda *= 5.0;
         }
         if tiny_step || !accepted {
-            status = FitStatus::Converged;
+            status = if !accepted && !tiny_step && subproblem_failures > 0 {
+                FitStatus::Stalled
+            } else {
+                FitStatus::Converged
+            };
             break;
         }
     }

@@ -217,7 +217,8 @@ pub fn identify(step: Step, protocol: &Protocol, prior: &KneeParams<f64>) -> Res
             Step::Recruitment => recruitment(need(&protocol.recruitment, protocol::files::RECRUITMENT, s)?, model)?,
             Step::Mechanical => mechanical(need(&protocol.dynamic, protocol::files::DYNAMIC, s)?, model)?,
             Step::FcmUpdate => fcm_update(need(&protocol.dynamic_repeat, protocol::files::DYNAMIC_REPEAT, s)?, model)?,
-            Step::All => unreachable_all(),
+            // Expanded below into its single steps; never passed here.
+            Step::All => return Err(Error::Identification("'all' is not a single step".into())),
         };
         if let Some(p) = pass {
             r.notes.push(format!("pass {p} of 2"));
@@ -227,9 +228,7 @@ pub fn identify(step: Step, protocol: &Protocol, prior: &KneeParams<f64>) -> Res
     };
     match step {
         Step::All => {
-            if protocol.geometry.is_none() {
-                // (a) is optional: the prior's geometry is given.
-            }
+            // (a) is optional: without geometry.csv the prior's geometry is given.
             run(Step::Geometry, &mut model, None)?;
             run(Step::Passive, &mut model, None)?;
             for pass in 1..=2 {
@@ -247,22 +246,6 @@ pub fn identify(step: Step, protocol: &Protocol, prior: &KneeParams<f64>) -> Res
         s => run(s, &mut model, None)?,
     }
     Ok(Identified { model, steps })
-}
-
-/// `Step::All` is expanded by [`identify`] before it reaches a single-step runner.
-fn unreachable_all() -> StepReport {
-    StepReport {
-        step: "all".into(),
-        estimates: Vec::new(),
-        residual_rms: 0.0,
-        residual_unit: "",
-        nrmsd_percent: 0.0,
-        nrmsd_before_percent: None,
-        points: 0,
-        iterations: 0,
-        status: "linear",
-        notes: Vec::new(),
-    }
 }
 
 fn need<'a, T>(t: &'a Option<T>, file: &str, s: Step) -> Result<&'a T> {
