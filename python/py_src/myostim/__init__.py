@@ -17,6 +17,11 @@ torques in N·m, pulse width in µs, amplitude in mA, frequency in Hz.
 True
 """
 
+import json as _json
+from os import PathLike as _PathLike
+from typing import Any as _Any, Optional as _Optional, Union as _Union
+
+from myostim import _native
 from myostim._native import (
     PULSE_WIDTH_CEILING_US,
     LimitsError,
@@ -37,7 +42,30 @@ from myostim._native import (
     PatternError,
     SimulationError,
     __version__,
+    simulate_protocol,
 )
+
+
+def identify(
+    step: str,
+    data: _Union[str, "_PathLike[str]"],
+    model: _Optional[KneeModel] = None,
+) -> tuple[KneeModel, dict[str, _Any]]:
+    """Identifies the knee model from a protocol folder (paper 1 §2.3.3; see
+    docs/identification.md for the folder layout and CSV formats).
+
+    ``step`` is ``"geometry"``, ``"passive"``, ``"force-length"``, ``"recruitment"``,
+    ``"mechanical"``, ``"fcm-update"`` or ``"all"``; ``model`` is the starting model
+    (default: the built-in one), whose other parameters are kept. Returns the
+    identified model and the report: ``report["steps"]`` lists per step its
+    ``estimates`` (name, value, std_error), ``residual_rms`` in ``residual_unit``,
+    ``nrmsd_percent`` and, for the Fcm update, ``nrmsd_before_percent``. Data that
+    cannot determine a parameter raise :class:`IdentificationError`; a malformed CSV
+    raises :class:`TableError` naming the line and column.
+    """
+    fitted, report = _native.identify(step, data, model)
+    return fitted, _json.loads(report)
+
 
 __all__ = [
     "PULSE_WIDTH_CEILING_US",
@@ -59,4 +87,6 @@ __all__ = [
     "PatternError",
     "SimulationError",
     "__version__",
+    "identify",
+    "simulate_protocol",
 ]

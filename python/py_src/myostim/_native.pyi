@@ -103,3 +103,24 @@ class KneeModel:
         ``knee_velocity_deg_s``, and per muscle ``<m>_force_N``, ``<m>_recruitment``,
         ``<m>_torque_N_m``, ``<m>_pi_c``, ``<m>_stiffness_N_per_m``, ``<m>_ce_strain``."""
     def __eq__(self, other: object) -> bool: ...
+
+def identify(
+    step: str,
+    data: Union[str, PathLike[str]],
+    model: Optional[KneeModel] = None,
+) -> tuple[KneeModel, str]:
+    """Runs an identification step on a protocol folder; returns the identified model
+    and the report as JSON text (``myostim.identify`` parses it)."""
+
+def simulate_protocol(
+    model: KneeModel,
+    out: Union[str, PathLike[str]],
+    *,
+    noise: Union[None, Literal["none", "realistic"], Mapping[str, float]] = None,
+    seed: int = 1,
+    later_fcm_factor: float = 0.75,
+) -> None:
+    """Writes every trial of the identification protocol into the folder ``out``,
+    simulated from ``model``; ``noise`` levels (standard deviations) are ``angle_deg``,
+    ``torque_N_m``, ``plateau_torque_N_m``, ``length_m``; the repeat trial uses
+    ``later_fcm_factor`` × Fcm."""
