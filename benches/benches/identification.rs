@@ -49,7 +49,10 @@ fn bench(c: &mut Criterion) {
     let prior = KneeParams::default();
     let mut g = c.benchmark_group("identification");
     g.sample_size(20).measurement_time(Duration::from_secs(10));
-    for (name, noise) in [("noise_free", Noise::NONE), ("realistic_noise", Noise::REALISTIC)] {
+    for (name, noise) in [
+        ("noise_free", Noise::NONE),
+        ("realistic_noise", Noise::REALISTIC),
+    ] {
         let p = protocol(noise);
         g.bench_function(format!("all/{name}"), |b| {
             b.iter(|| identify(Step::All, black_box(&p), &prior).unwrap())

@@ -4,8 +4,8 @@
 
 use myostim_core::knee::KneeParams;
 use myostim_host::identify::protocol::{simulate_protocol, Noise, Protocol, ProtocolOptions};
-use myostim_host::identify::{identify, Identified, Step};
 use myostim_host::identify::sim::{knee_angles, pattern_from_columns};
+use myostim_host::identify::{identify, Identified, Step};
 use myostim_host::model::{get_param, param_names};
 
 /// The "subject": the default model with every identified parameter moved away from
@@ -100,8 +100,20 @@ fn noise_free_protocol_recovers_every_parameter_within_1_percent() {
         }
     }
     for s in &id.steps {
-        assert!(s.nrmsd_percent < 0.05, "{}: NRMSD {} %", s.step, s.nrmsd_percent);
-        assert_eq!(s.status, if s.iterations == 0 { "linear" } else { "converged" });
+        assert!(
+            s.nrmsd_percent < 0.05,
+            "{}: NRMSD {} %",
+            s.step,
+            s.nrmsd_percent
+        );
+        assert_eq!(
+            s.status,
+            if s.iterations == 0 {
+                "linear"
+            } else {
+                "converged"
+            }
+        );
     }
 }
 
@@ -133,7 +145,10 @@ fn realistic_noise_recovers_within_stated_bounds_at_the_noise_floor() {
         let id = identify(Step::All, &protocol(noise, seed), &KneeParams::default()).unwrap();
         for (name, bound) in NOISY_BOUNDS {
             let e = error_of(&id, name);
-            assert!(e < bound, "seed {seed}, {name}: relative error {e:.3} above {bound}");
+            assert!(
+                e < bound,
+                "seed {seed}, {name}: relative error {e:.3} above {bound}"
+            );
         }
         // The refits' residuals sit near the noise floor: RMS within 0.85–1.35 σ (the
         // excess is the error of the earlier steps' estimates).
@@ -146,7 +161,11 @@ fn realistic_noise_recovers_within_stated_bounds_at_the_noise_floor() {
             };
             let ratio = s.residual_rms / sigma;
             // 9–21 isometric points give a wider spread of the sample RMS.
-            let (lo, hi) = if s.points < 30 { (0.5, 1.3) } else { (0.85, 1.35) };
+            let (lo, hi) = if s.points < 30 {
+                (0.5, 1.3)
+            } else {
+                (0.85, 1.35)
+            };
             assert!(
                 (lo..hi).contains(&ratio),
                 "seed {seed}, {}: residual {} {} is {ratio:.2} σ",
@@ -169,7 +188,11 @@ fn fcm_update_recovers_the_changed_fcm_and_lowers_the_trajectory_error() {
     assert!((f - truth).abs() < 0.01 * truth, "Fcm {f} vs {truth}");
     let r = &up.steps[0];
     let before = r.nrmsd_before_percent.unwrap();
-    assert!(before > 10.0 && r.nrmsd_percent < 0.05, "{before} → {}", r.nrmsd_percent);
+    assert!(
+        before > 10.0 && r.nrmsd_percent < 0.05,
+        "{before} → {}",
+        r.nrmsd_percent
+    );
     // Only Fcm changes.
     let mut back = up.model;
     back.quadriceps.f_cm = session1.model.quadriceps.f_cm;
@@ -182,10 +205,17 @@ fn fcm_update_recovers_the_changed_fcm_and_lowers_the_trajectory_error() {
         let session1 = identify(Step::All, &p, &KneeParams::default()).unwrap();
         let up = identify(Step::FcmUpdate, &p, &session1.model).unwrap();
         let f = up.model.quadriceps.f_cm;
-        assert!((f - truth).abs() < 0.06 * truth, "seed {seed}: Fcm {f} vs {truth}");
+        assert!(
+            (f - truth).abs() < 0.06 * truth,
+            "seed {seed}: Fcm {f} vs {truth}"
+        );
         let r = &up.steps[0];
         let before = r.nrmsd_before_percent.unwrap();
-        assert!(before > 5.0 * r.nrmsd_percent, "seed {seed}: {before} → {}", r.nrmsd_percent);
+        assert!(
+            before > 5.0 * r.nrmsd_percent,
+            "seed {seed}: {before} → {}",
+            r.nrmsd_percent
+        );
     }
 }
 
@@ -203,11 +233,18 @@ fn c1_is_confounded_with_fcm_and_kcm_so_it_is_kept() {
     scaled.quadriceps.f_cm /= lambda;
     scaled.quadriceps.k_cm /= lambda;
     let b = knee_angles(&scaled, &pattern, None, &d.t_s).unwrap();
-    let worst = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+    let worst = a
+        .iter()
+        .zip(&b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max);
     assert!(worst < 1e-9, "{worst}°");
     // The identification leaves c1 at the prior's value.
     let id = identify(Step::Recruitment, &p, &KneeParams::default()).unwrap();
-    assert_eq!(id.model.quadriceps.c1, KneeParams::<f64>::default().quadriceps.c1);
+    assert_eq!(
+        id.model.quadriceps.c1,
+        KneeParams::<f64>::default().quadriceps.c1
+    );
 }
 
 fn id_error(step: Step, p: &Protocol) -> String {
@@ -224,7 +261,10 @@ fn data_that_cannot_determine_a_parameter_give_an_error_naming_it() {
     let d = p.dynamic.as_mut().unwrap();
     d.pulse_width_us.iter_mut().for_each(|w| *w = 0.0);
     let e = id_error(Step::Mechanical, &p);
-    assert!(e.contains("quadriceps.max_isometric_force_N") && e.contains("no stimulation"), "{e}");
+    assert!(
+        e.contains("quadriceps.max_isometric_force_N") && e.contains("no stimulation"),
+        "{e}"
+    );
 
     let mut p = good.clone();
     let d = p.dynamic.as_mut().unwrap();
@@ -234,11 +274,19 @@ fn data_that_cannot_determine_a_parameter_give_an_error_naming_it() {
 
     let mut p = good.clone();
     let fl = p.force_length.as_mut().unwrap();
-    for v in [&mut fl.angle_deg, &mut fl.pulse_width_us, &mut fl.frequency_hz, &mut fl.torque_n_m] {
+    for v in [
+        &mut fl.angle_deg,
+        &mut fl.pulse_width_us,
+        &mut fl.frequency_hz,
+        &mut fl.torque_n_m,
+    ] {
         v.truncate(2);
     }
     let e = id_error(Step::ForceLength, &p);
-    assert!(e.contains("quadriceps.force_length_shape_b") && e.contains("fewer than 3"), "{e}");
+    assert!(
+        e.contains("quadriceps.force_length_shape_b") && e.contains("fewer than 3"),
+        "{e}"
+    );
 
     let mut p = good.clone();
     let r = p.recruitment.as_mut().unwrap();
@@ -247,19 +295,28 @@ fn data_that_cannot_determine_a_parameter_give_an_error_naming_it() {
         .enumerate()
         .for_each(|(i, w)| *w = if i % 2 == 0 { 100.0 } else { 200.0 });
     let e = id_error(Step::Recruitment, &p);
-    assert!(e.contains("quadriceps.recruitment_slope_c2") && e.contains("fewer than 3 distinct"), "{e}");
+    assert!(
+        e.contains("quadriceps.recruitment_slope_c2") && e.contains("fewer than 3 distinct"),
+        "{e}"
+    );
 
     let mut p = good.clone();
     let s = p.passive_static.as_mut().unwrap();
     s.angle_deg.iter_mut().for_each(|a| *a = 45.0);
     let e = id_error(Step::Passive, &p);
-    assert!(e.contains("joint.static_torque_N_m") && e.contains("fewer than 2 distinct angles"), "{e}");
+    assert!(
+        e.contains("joint.static_torque_N_m") && e.contains("fewer than 2 distinct angles"),
+        "{e}"
+    );
 
     let mut p = good.clone();
     let pe = p.pendulum.as_mut().unwrap();
     pe.angle_deg.iter_mut().for_each(|a| *a = 88.0);
     let e = id_error(Step::Passive, &p);
-    assert!(e.contains("joint.inertia_kg_m2") && e.contains("cannot be determined"), "{e}");
+    assert!(
+        e.contains("joint.inertia_kg_m2") && e.contains("cannot be determined"),
+        "{e}"
+    );
 
     let mut p = good.clone();
     p.dynamic_repeat = None;

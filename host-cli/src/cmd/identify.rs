@@ -38,7 +38,13 @@ fn run_step(step: Step, args: &IdentifyArgs, quiet: bool) -> Result<()> {
         for s in &id.steps {
             println!(
                 "{}: NRMSD {:.3} %, residual {:.4} {} RMS over {} points ({}, {} iterations)",
-                s.step, s.nrmsd_percent, s.residual_rms, s.residual_unit, s.points, s.status, s.iterations
+                s.step,
+                s.nrmsd_percent,
+                s.residual_rms,
+                s.residual_unit,
+                s.points,
+                s.status,
+                s.iterations
             );
             for e in &s.estimates {
                 match e.std_error {
@@ -65,9 +71,21 @@ fn simulate(args: &SimulateProtocolArgs, quiet: bool) -> Result<()> {
         NoisePreset::Realistic => Noise::REALISTIC,
     };
     for (flag, value, slot) in [
-        ("--angle-noise-deg", args.angle_noise_deg, &mut noise.angle_deg),
-        ("--torque-noise-n-m", args.torque_noise_n_m, &mut noise.torque_n_m),
-        ("--plateau-noise-n-m", args.plateau_noise_n_m, &mut noise.plateau_torque_n_m),
+        (
+            "--angle-noise-deg",
+            args.angle_noise_deg,
+            &mut noise.angle_deg,
+        ),
+        (
+            "--torque-noise-n-m",
+            args.torque_noise_n_m,
+            &mut noise.torque_n_m,
+        ),
+        (
+            "--plateau-noise-n-m",
+            args.plateau_noise_n_m,
+            &mut noise.plateau_torque_n_m,
+        ),
         ("--length-noise-m", args.length_noise_m, &mut noise.length_m),
     ] {
         if let Some(v) = value {

@@ -85,13 +85,17 @@ impl Table {
                 )));
             }
             for (c, f) in fields.iter().enumerate() {
-                let v: f64 = f.parse().ok().filter(|v: &f64| v.is_finite()).ok_or_else(|| {
-                    err(format!(
-                        "line {ln}, column {} ('{}'): '{f}' is not a finite number",
-                        c + 1,
-                        names[c]
-                    ))
-                })?;
+                let v: f64 = f
+                    .parse()
+                    .ok()
+                    .filter(|v: &f64| v.is_finite())
+                    .ok_or_else(|| {
+                        err(format!(
+                            "line {ln}, column {} ('{}'): '{f}' is not a finite number",
+                            c + 1,
+                            names[c]
+                        ))
+                    })?;
                 columns[c].push(v);
             }
         }
@@ -159,11 +163,17 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("line 3, column 2 ('b_m'): 'x'"), "{e}");
-        let e = Table::parse("a_s,c\n1,2\n", &["a_s"], &[]).unwrap_err().to_string();
+        let e = Table::parse("a_s,c\n1,2\n", &["a_s"], &[])
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("unknown column 'c'"), "{e}");
-        let e = Table::parse("a_s\n1\n", &["a_s", "b_m"], &[]).unwrap_err().to_string();
+        let e = Table::parse("a_s\n1\n", &["a_s", "b_m"], &[])
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("missing column 'b_m'"), "{e}");
-        let e = Table::parse("a_s,b_m\n1\n", &["a_s", "b_m"], &[]).unwrap_err().to_string();
+        let e = Table::parse("a_s,b_m\n1\n", &["a_s", "b_m"], &[])
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("line 2: 1 fields"), "{e}");
         let t = Table::parse("# c\na_s,b_m\n1,2\n\n3,4.5\n", &["a_s", "b_m"], &[]).unwrap();
         assert_eq!(t.col("b_m").unwrap(), &[2.0, 4.5]);

@@ -74,8 +74,9 @@ pub(crate) fn box_qp(h: &[Vec<f64>], g: &[f64], lo: &[f64], hi: &[f64]) -> Resul
         verbose: false,
         ..DefaultSettings::default()
     };
-    let mut solver = DefaultSolver::new(&p, g, &a, &b, &cones, settings)
-        .map_err(|e| Error::Identification(format!("the least-squares subproblem is malformed: {e}")))?;
+    let mut solver = DefaultSolver::new(&p, g, &a, &b, &cones, settings).map_err(|e| {
+        Error::Identification(format!("the least-squares subproblem is malformed: {e}"))
+    })?;
     solver.solve();
     match solver.solution.status {
         SolverStatus::Solved | SolverStatus::AlmostSolved => Ok(solver.solution.x.clone()),
@@ -300,7 +301,7 @@ fn identifiability<const N: usize>(
     }
     let hmax = (0..N).map(|i| h[i][i]).fold(0.0, f64::max);
     for i in 0..N {
-        if !(h[i][i] > 1e-18 * hmax) || hmax == 0.0 {
+        if h[i][i].is_nan() || h[i][i] <= 1e-18 * hmax || hmax == 0.0 {
             return Err(Error::Identification(format!(
                 "{}: the data do not depend on this parameter (no excitation of it in this trial), so it cannot be determined",
                 names[i]
@@ -321,7 +322,7 @@ fn identifiability<const N: usize>(
     }
     for col in 0..N {
         let piv = a[col][col];
-        if !(piv.abs() > 1e-12) {
+        if piv.is_nan() || piv.abs() <= 1e-12 {
             return Err(Error::Identification(format!(
                 "{}: confounded with the other fitted parameters in this trial (the data determine only a combination of them)",
                 names[col]
@@ -344,7 +345,7 @@ fn identifiability<const N: usize>(
     for (i, row) in inv.iter().enumerate() {
         // The variance inflation factor: how much the correlation with the other
         // parameters inflates this one's variance.
-        if !(row[i] < 1e10) {
+        if row[i].is_nan() || row[i] >= 1e10 {
             return Err(Error::Identification(format!(
                 "{}: confounded with the other fitted parameters in this trial (variance inflation {:.1e}; the data determine only a combination of them)",
                 names[i], row[i]
@@ -358,7 +359,7 @@ fn identifiability<const N: usize>(
     for i in 0..N {
         // Var(ln x_i) = σ²·inv_ii/h_ii, so se(x_i) = |x_i|·sqrt(that).
         se[i] = x[i].abs() * (sigma2 * inv[i][i] / h[i][i]).max(0.0).sqrt();
-        if !(se[i] <= x[i].abs()) {
+        if se[i].is_nan() || se[i] > x[i].abs() {
             return Err(Error::Identification(format!(
                 "{}: the data determine it only to ±{:.0} % (relative standard error above 100 %): too little excitation of it in this trial",
                 names[i],
@@ -379,7 +380,10 @@ mod tests {
         // min ½(x0² + x1²) − 2x0 − x1 → (2, 1); with x0 ≤ 1.5 → (1.5, 1).
         let h = vec![vec![1.0, 0.0], vec![0.0, 1.0]];
         let x = box_qp(&h, &[-2.0, -1.0], &[-10.0, -10.0], &[1.5, 10.0]).unwrap();
-        assert!((x[0] - 1.5).abs() < 1e-7 && (x[1] - 1.0).abs() < 1e-7, "{x:?}");
+        assert!(
+            (x[0] - 1.5).abs() < 1e-7 && (x[1] - 1.0).abs() < 1e-7,
+            "{x:?}"
+        );
     }
 
     #[test]
@@ -395,18 +399,32 @@ mod tests {
                 .collect())
         })
         .unwrap();
-        assert!((fit.x[0] - 3.0).abs() < 1e-8 && (fit.x[1] - 1.7).abs() < 1e-8, "{:?}", fit.x);
+        assert!(
+            (fit.x[0] - 3.0).abs() < 1e-8 && (fit.x[1] - 1.7).abs() < 1e-8,
+            "{:?}",
+            fit.x
+        );
         assert_eq!(fit.status, FitStatus::Converged);
     }
 
     #[test]
     fn a_parameter_without_effect_is_named() {
-        let e = levenberg_marquardt(["a", "ghost"], [1.0, 1.0], [0.0, 0.0], [5.0, 5.0], 20, |x| {
-            let a = Dual::<2>::input(x[0], 0);
-            Ok((0..5).map(|i| a - Dual::constant(i as f64)).collect())
-        })
+        let e = levenberg_marquardt(
+            ["a", "ghost"],
+            [1.0, 1.0],
+            [0.0, 0.0],
+            [5.0, 5.0],
+            20,
+            |x| {
+                let a = Dual::<2>::input(x[0], 0);
+                Ok((0..5).map(|i| a - Dual::constant(i as f64)).collect())
+            },
+        )
         .unwrap_err()
         .to_string();
-        assert!(e.contains("ghost") && e.contains("cannot be determined"), "{e}");
+        assert!(
+            e.contains("ghost") && e.contains("cannot be determined"),
+            "{e}"
+        );
     }
 }

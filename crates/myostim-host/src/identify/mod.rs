@@ -154,7 +154,9 @@ impl StepReport {
         let est: Vec<serde_json::Value> = self
             .estimates
             .iter()
-            .map(|e| serde_json::json!({"name": e.name, "value": e.value, "std_error": e.std_error}))
+            .map(
+                |e| serde_json::json!({"name": e.name, "value": e.value, "std_error": e.std_error}),
+            )
             .collect();
         serde_json::json!({
             "step": self.step,
@@ -213,10 +215,21 @@ pub fn identify(step: Step, protocol: &Protocol, prior: &KneeParams<f64>) -> Res
                 None => return Ok(()),
             },
             Step::Passive => passive(protocol, model)?,
-            Step::ForceLength => force_length(need(&protocol.force_length, protocol::files::FORCE_LENGTH, s)?, model)?,
-            Step::Recruitment => recruitment(need(&protocol.recruitment, protocol::files::RECRUITMENT, s)?, model)?,
-            Step::Mechanical => mechanical(need(&protocol.dynamic, protocol::files::DYNAMIC, s)?, model)?,
-            Step::FcmUpdate => fcm_update(need(&protocol.dynamic_repeat, protocol::files::DYNAMIC_REPEAT, s)?, model)?,
+            Step::ForceLength => force_length(
+                need(&protocol.force_length, protocol::files::FORCE_LENGTH, s)?,
+                model,
+            )?,
+            Step::Recruitment => recruitment(
+                need(&protocol.recruitment, protocol::files::RECRUITMENT, s)?,
+                model,
+            )?,
+            Step::Mechanical => {
+                mechanical(need(&protocol.dynamic, protocol::files::DYNAMIC, s)?, model)?
+            }
+            Step::FcmUpdate => fcm_update(
+                need(&protocol.dynamic_repeat, protocol::files::DYNAMIC_REPEAT, s)?,
+                model,
+            )?,
             // Expanded below into its single steps; never passed here.
             Step::All => return Err(Error::Identification("'all' is not a single step".into())),
         };
@@ -249,9 +262,8 @@ pub fn identify(step: Step, protocol: &Protocol, prior: &KneeParams<f64>) -> Res
 }
 
 fn need<'a, T>(t: &'a Option<T>, file: &str, s: Step) -> Result<&'a T> {
-    t.as_ref().ok_or_else(|| {
-        Error::Identification(format!("{}: the protocol has no {file}", s.name()))
-    })
+    t.as_ref()
+        .ok_or_else(|| Error::Identification(format!("{}: the protocol has no {file}", s.name())))
 }
 
 /// NRMSD (paper 1 eq. 19) of `model` against `data` (%); and the RMS of the residual.
@@ -266,9 +278,18 @@ pub fn nrmsd(model: &[f64], data: &[f64]) -> (f64, f64) {
         .sqrt();
     let (lo, hi) = data
         .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &d| (l.min(d), h.max(d)));
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &d| {
+            (l.min(d), h.max(d))
+        });
     let range = (hi - lo).abs();
-    (if range > 0.0 { 100.0 * rms / range } else { f64::INFINITY }, rms)
+    (
+        if range > 0.0 {
+            100.0 * rms / range
+        } else {
+            f64::INFINITY
+        },
+        rms,
+    )
 }
 
 fn distinct(v: &[f64], tol: f64) -> usize {
@@ -300,11 +321,19 @@ fn geometry(g: &protocol::GeometryTrial, model: &mut KneeParams<f64>) -> Result<
             "quadriceps.moment_arm_m: the geometry trial has fewer than 2 distinct angles, so the slope of length against angle cannot be determined".into(),
         ));
     }
-    let a: Vec<Vec<f64>> = g.angle_deg.iter().map(|d| vec![1.0, d.to_radians()]).collect();
+    let a: Vec<Vec<f64>> = g
+        .angle_deg
+        .iter()
+        .map(|d| vec![1.0, d.to_radians()])
+        .collect();
     let x = lsq::linear_lsq(&a, &g.length_m, &[0.01, 0.001], &[2.0, 0.2])?;
     model.quadriceps.l_ext = x[0];
     model.quadriceps.moment_arm = x[1];
-    let fit: Vec<f64> = g.angle_deg.iter().map(|d| x[0] + x[1] * d.to_radians()).collect();
+    let fit: Vec<f64> = g
+        .angle_deg
+        .iter()
+        .map(|d| x[0] + x[1] * d.to_radians())
+        .collect();
     let (nr, rms) = nrmsd(&fit, &g.length_m);
     Ok(StepReport {
         step: "geometry".into(),
@@ -350,21 +379,23 @@ fn pendulum_guess(p: &AngleTrial, rest_deg: f64, k: f64) -> Result<(f64, f64, f6
     let mut extrema: Vec<(f64, f64)> = Vec::new(); // (time, |x|)
     let mut side = x[0].signum();
     let mut best = (p.t_s[0], x[0].abs());
-    for i in 1..n {
-        if x[i] * side > best.1 {
-            best = (p.t_s[i], x[i].abs());
+    for (&xi, &ti) in x.iter().zip(&p.t_s).skip(1) {
+        if xi * side > best.1 {
+            best = (ti, xi.abs());
         }
-        if x[i] * side < -hyst {
+        if xi * side < -hyst {
             extrema.push(best);
             side = -side;
-            best = (p.t_s[i], x[i].abs());
+            best = (ti, xi.abs());
         }
     }
-    if extrema.len() >= 1 && best.0 < p.t_s[n - 1] - 0.05 && best.1 > 2.0 * hyst {
+    if !extrema.is_empty() && best.0 < p.t_s[n - 1] - 0.05 && best.1 > 2.0 * hyst {
         extrema.push(best);
     }
     if extrema.len() < 2 {
-        return Err(fail("the pendulum trial shows no swing through the rest angle and back"));
+        return Err(fail(
+            "the pendulum trial shows no swing through the rest angle and back",
+        ));
     }
     let half_period = (extrema[extrema.len() - 1].0 - extrema[0].0) / (extrema.len() - 1) as f64;
     let d = (extrema[0].1 / extrema[1].1).ln().max(1e-6);
@@ -378,7 +409,11 @@ fn pendulum_guess(p: &AngleTrial, rest_deg: f64, k: f64) -> Result<(f64, f64, f6
 
 /// (b) K and θ0 from static torques, then J and B from the pendulum.
 fn passive(protocol: &Protocol, model: &mut KneeParams<f64>) -> Result<StepReport> {
-    let s = need(&protocol.passive_static, protocol::files::PASSIVE_STATIC, Step::Passive)?;
+    let s = need(
+        &protocol.passive_static,
+        protocol::files::PASSIVE_STATIC,
+        Step::Passive,
+    )?;
     if distinct(&s.angle_deg, 0.5) < 2 {
         return Err(Error::Identification(
             "joint.static_torque_N_m, joint.rest_angle_rad: the static torques are at fewer than 2 distinct angles, so K·sin(θ0 − θ) cannot be determined".into(),
@@ -394,7 +429,7 @@ fn passive(protocol: &Protocol, model: &mut KneeParams<f64>) -> Result<StepRepor
     let k = x[0].hypot(x[1]);
     let rest = x[0].atan2(x[1]);
     let static_rest = rest;
-    if !(k > 1e-6) {
+    if k.is_nan() || k <= 1e-6 {
         return Err(Error::Identification(
             "joint.static_torque_N_m: the static torques are all zero, so K and the rest angle cannot be determined".into(),
         ));
@@ -447,7 +482,7 @@ fn passive(protocol: &Protocol, model: &mut KneeParams<f64>) -> Result<StepRepor
         .map(|d| vec![(rest - d.to_radians()).sin()])
         .collect();
     let k_new = lsq::linear_lsq(&a, &s.torque_n_m, &[0.0], &[1000.0])?[0];
-    if !(k_new > 1e-6) {
+    if k_new.is_nan() || k_new <= 1e-6 {
         return Err(Error::Identification(
             "joint.static_torque_N_m: the static torques do not pull the leg towards the rest angle the pendulum shows, so K cannot be determined".into(),
         ));
@@ -466,7 +501,12 @@ fn passive(protocol: &Protocol, model: &mut KneeParams<f64>) -> Result<StepRepor
         .collect();
     let (static_nr, static_rms) = nrmsd(&fit_static, &s.torque_n_m);
     let (static_rest, fit) = (static_rest, fit);
-    let sim: Vec<f64> = fit.residuals.iter().zip(&p.angle_deg).map(|(r, d)| r + d).collect();
+    let sim: Vec<f64> = fit
+        .residuals
+        .iter()
+        .zip(&p.angle_deg)
+        .map(|(r, d)| r + d)
+        .collect();
     let (nr, rms) = nrmsd(&sim, &p.angle_deg);
     Ok(StepReport {
         step: "passive".into(),
@@ -530,11 +570,18 @@ fn iso_report(
     names: [&str; 3],
     notes: Vec<String>,
 ) -> StepReport {
-    let sim: Vec<f64> = fit.residuals.iter().zip(&trial.torque_n_m).map(|(r, d)| r + d).collect();
+    let sim: Vec<f64> = fit
+        .residuals
+        .iter()
+        .zip(&trial.torque_n_m)
+        .map(|(r, d)| r + d)
+        .collect();
     let (nr, rms) = nrmsd(&sim, &trial.torque_n_m);
     StepReport {
         step: step.into(),
-        estimates: (0..3).map(|i| est(names[i], fit.x[i], Some(fit.std_errors[i]))).collect(),
+        estimates: (0..3)
+            .map(|i| est(names[i], fit.x[i], Some(fit.std_errors[i])))
+            .collect(),
         residual_rms: rms,
         residual_unit: "N·m",
         nrmsd_percent: nr,
@@ -563,9 +610,14 @@ fn force_length(trial: &IsometricTrial, model: &mut KneeParams<f64>) -> Result<S
     let pos: Vec<usize> = (0..trial.torque_n_m.len())
         .filter(|&i| trial.torque_n_m[i] > 0.0)
         .collect();
-    if distinct(&pos.iter().map(|&i| trial.angle_deg[i]).collect::<Vec<_>>(), 0.5) < 3 {
+    if distinct(
+        &pos.iter().map(|&i| trial.angle_deg[i]).collect::<Vec<_>>(),
+        0.5,
+    ) < 3
+    {
         return Err(Error::Identification(
-            "quadriceps.force_length_shape_b: fewer than 3 angles with a positive active torque".into(),
+            "quadriceps.force_length_shape_b: fewer than 3 angles with a positive active torque"
+                .into(),
         ));
     }
     let a: Vec<Vec<f64>> = pos
@@ -577,7 +629,7 @@ fn force_length(trial: &IsometricTrial, model: &mut KneeParams<f64>) -> Result<S
         .collect();
     let y: Vec<f64> = pos.iter().map(|&i| trial.torque_n_m[i].ln()).collect();
     let c = lsq::linear_lsq(&a, &y, &[-1e3, -1e3, -1e3], &[1e3, 1e3, 1e3])?;
-    if !(c[2] < 0.0) {
+    if c[2].is_nan() || c[2] >= 0.0 {
         return Err(Error::Identification(
             "quadriceps.force_length_shape_b: the torques do not fall off on both sides of a peak (ln torque is not concave in the angle); take angles on both sides of the optimum".into(),
         ));
@@ -615,7 +667,8 @@ fn force_length(trial: &IsometricTrial, model: &mut KneeParams<f64>) -> Result<S
         [1.0e4, 10.0, 2.0],
         60,
         |x| {
-            let mut m: myostim_core::muscle::MuscleParams<Dual<3>> = model.cast::<Dual<3>>().quadriceps;
+            let mut m: myostim_core::muscle::MuscleParams<Dual<3>> =
+                model.cast::<Dual<3>>().quadriceps;
             m.f_cm = Dual::input(x[0], 0);
             m.b = Dual::input(x[1], 1);
             m.l0 = Dual::input(x[2], 2);
@@ -652,7 +705,12 @@ fn recruitment(trial: &IsometricTrial, model: &mut KneeParams<f64>) -> Result<St
             "quadriceps.recruitment_slope_c2, quadriceps.recruitment_inflexion_c3: the recruitment contractions must all be at one angle (the optimal one)".into(),
         ));
     }
-    let active: Vec<f64> = trial.pulse_width_us.iter().copied().filter(|&w| w > 0.0).collect();
+    let active: Vec<f64> = trial
+        .pulse_width_us
+        .iter()
+        .copied()
+        .filter(|&w| w > 0.0)
+        .collect();
     if distinct(&active, 0.5) < 3 {
         return Err(Error::Identification(
             "quadriceps.recruitment_slope_c2, quadriceps.recruitment_inflexion_c3: the recruitment trial has fewer than 3 distinct non-zero pulse widths, so the recruitment curve cannot be determined".into(),
@@ -671,7 +729,8 @@ fn recruitment(trial: &IsometricTrial, model: &mut KneeParams<f64>) -> Result<St
         [1.0e4, 100.0, 1.0],
         60,
         |x| {
-            let mut m: myostim_core::muscle::MuscleParams<Dual<3>> = model.cast::<Dual<3>>().quadriceps;
+            let mut m: myostim_core::muscle::MuscleParams<Dual<3>> =
+                model.cast::<Dual<3>>().quadriceps;
             m.f_cm = Dual::input(x[0], 0);
             m.c2 = Dual::input(x[1], 1);
             m.c3 = Dual::input(x[2], 2);
@@ -712,7 +771,9 @@ fn check_dynamic(d: &AngleTrial, params: &str) -> Result<()> {
     let (lo, hi) = d
         .angle_deg
         .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &a| (l.min(a), h.max(a)));
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &a| {
+            (l.min(a), h.max(a))
+        });
     if hi - lo < 2.0 {
         return Err(Error::Identification(format!(
             "{params}: the knee angle stays within {:.2}° during the dynamic trial (constant angle), so the trajectory carries no information about these",
@@ -766,11 +827,18 @@ fn mechanical(d: &AngleTrial, model: &mut KneeParams<f64>) -> Result<StepReport>
     model.quadriceps.k_cm = fit.x[1];
     model.quadriceps.u_c = fit.x[2];
     model.quadriceps.u_r = fit.x[3];
-    let sim: Vec<f64> = fit.residuals.iter().zip(&d.angle_deg).map(|(r, a)| r + a).collect();
+    let sim: Vec<f64> = fit
+        .residuals
+        .iter()
+        .zip(&d.angle_deg)
+        .map(|(r, a)| r + a)
+        .collect();
     let (nr, rms) = nrmsd(&sim, &d.angle_deg);
     Ok(StepReport {
         step: "mechanical".into(),
-        estimates: (0..4).map(|i| est(names[i], fit.x[i], Some(fit.std_errors[i]))).collect(),
+        estimates: (0..4)
+            .map(|i| est(names[i], fit.x[i], Some(fit.std_errors[i])))
+            .collect(),
         residual_rms: rms,
         residual_unit: "deg",
         nrmsd_percent: nr,
@@ -799,7 +867,12 @@ fn fcm_update(d: &AngleTrial, model: &mut KneeParams<f64>) -> Result<StepReport>
         angle_residuals(&m, &pattern, d)
     })?;
     model.quadriceps.f_cm = fit.x[0];
-    let sim: Vec<f64> = fit.residuals.iter().zip(&d.angle_deg).map(|(r, a)| r + a).collect();
+    let sim: Vec<f64> = fit
+        .residuals
+        .iter()
+        .zip(&d.angle_deg)
+        .map(|(r, a)| r + a)
+        .collect();
     let (nr, rms) = nrmsd(&sim, &d.angle_deg);
     Ok(StepReport {
         step: "fcm-update".into(),

@@ -252,7 +252,10 @@ fn dynamic_trial(model: &KneeParams<f64>, noise: &Noise, g: &mut Gauss) -> Resul
     let pattern = pattern_from_columns(&t_s, &pw, &hz, &amp)?;
     let angles = knee_angles(model, &pattern, None, &t_s)?;
     Ok(AngleTrial {
-        angle_deg: angles.iter().map(|a| a + g.sample(noise.angle_deg)).collect(),
+        angle_deg: angles
+            .iter()
+            .map(|a| a + g.sample(noise.angle_deg))
+            .collect(),
         t_s,
         pulse_width_us: pw,
         frequency_hz: hz,
@@ -286,7 +289,9 @@ pub fn simulate_protocol(model: &KneeParams<f64>, options: &ProtocolOptions) -> 
     let passive_static = StaticTrial {
         torque_n_m: angle_deg
             .iter()
-            .map(|a| j.static_torque * (j.rest_angle - a.to_radians()).sin() + g.sample(n.torque_n_m))
+            .map(|a| {
+                j.static_torque * (j.rest_angle - a.to_radians()).sin() + g.sample(n.torque_n_m)
+            })
             .collect(),
         angle_deg,
     };
@@ -410,23 +415,51 @@ fn load_angle_trial(path: &Path, stimulated: bool) -> Result<AngleTrial> {
         // pulse width and a frequency is on (1 mA stands for "on").
         .unwrap_or_else(|| vec![if stimulated { 1.0 } else { 0.0 }; n]);
     if stimulated {
-        check_column(&t, "pulse_width_us", |v| (0.0..=420.0).contains(&v), "µs is outside [0, 420] µs", path)?;
-        check_column(&t, "frequency_Hz", |v| (0.0..=100.0).contains(&v), "Hz is outside [0, 100] Hz", path)?;
+        check_column(
+            &t,
+            "pulse_width_us",
+            |v| (0.0..=420.0).contains(&v),
+            "µs is outside [0, 420] µs",
+            path,
+        )?;
+        check_column(
+            &t,
+            "frequency_Hz",
+            |v| (0.0..=100.0).contains(&v),
+            "Hz is outside [0, 100] Hz",
+            path,
+        )?;
         check_column(&t, "amplitude_mA", |v| v >= 0.0, "mA is negative", path)?;
     }
     Ok(AngleTrial {
         t_s: col(&t, "t_s"),
         angle_deg: col(&t, "knee_flexion_deg"),
-        pulse_width_us: t.col("pulse_width_us").map_or_else(|| vec![0.0; n], <[f64]>::to_vec),
-        frequency_hz: t.col("frequency_Hz").map_or_else(|| vec![0.0; n], <[f64]>::to_vec),
+        pulse_width_us: t
+            .col("pulse_width_us")
+            .map_or_else(|| vec![0.0; n], <[f64]>::to_vec),
+        frequency_hz: t
+            .col("frequency_Hz")
+            .map_or_else(|| vec![0.0; n], <[f64]>::to_vec),
         amplitude_ma: amp,
     })
 }
 
 fn load_iso(path: &Path) -> Result<IsometricTrial> {
     let t = Table::load(path, &ISO_COLS, &[])?;
-    check_column(&t, "pulse_width_us", |v| (0.0..=420.0).contains(&v), "µs is outside [0, 420] µs", path)?;
-    check_column(&t, "frequency_Hz", |v| v > 0.0 && v <= 100.0, "Hz is outside (0, 100] Hz", path)?;
+    check_column(
+        &t,
+        "pulse_width_us",
+        |v| (0.0..=420.0).contains(&v),
+        "µs is outside [0, 420] µs",
+        path,
+    )?;
+    check_column(
+        &t,
+        "frequency_Hz",
+        |v| v > 0.0 && v <= 100.0,
+        "Hz is outside (0, 100] Hz",
+        path,
+    )?;
     Ok(IsometricTrial {
         angle_deg: col(&t, "knee_flexion_deg"),
         pulse_width_us: col(&t, "pulse_width_us"),
@@ -471,8 +504,12 @@ impl Protocol {
             pendulum: p(files::PENDULUM)
                 .map(|path| load_angle_trial(&path, false))
                 .transpose()?,
-            force_length: p(files::FORCE_LENGTH).map(|path| load_iso(&path)).transpose()?,
-            recruitment: p(files::RECRUITMENT).map(|path| load_iso(&path)).transpose()?,
+            force_length: p(files::FORCE_LENGTH)
+                .map(|path| load_iso(&path))
+                .transpose()?,
+            recruitment: p(files::RECRUITMENT)
+                .map(|path| load_iso(&path))
+                .transpose()?,
             dynamic: p(files::DYNAMIC)
                 .map(|path| load_angle_trial(&path, true))
                 .transpose()?,
@@ -491,12 +528,18 @@ impl Protocol {
             error,
         })?;
         if let Some(g) = &self.geometry {
-            table(&GEOMETRY_COLS, vec![g.angle_deg.clone(), g.length_m.clone()])
-                .save(&dir.join(files::GEOMETRY))?;
+            table(
+                &GEOMETRY_COLS,
+                vec![g.angle_deg.clone(), g.length_m.clone()],
+            )
+            .save(&dir.join(files::GEOMETRY))?;
         }
         if let Some(s) = &self.passive_static {
-            table(&STATIC_COLS, vec![s.angle_deg.clone(), s.torque_n_m.clone()])
-                .save(&dir.join(files::PASSIVE_STATIC))?;
+            table(
+                &STATIC_COLS,
+                vec![s.angle_deg.clone(), s.torque_n_m.clone()],
+            )
+            .save(&dir.join(files::PASSIVE_STATIC))?;
         }
         if let Some(p) = &self.pendulum {
             table(&PENDULUM_COLS, vec![p.t_s.clone(), p.angle_deg.clone()])

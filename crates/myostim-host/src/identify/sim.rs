@@ -41,9 +41,8 @@ pub fn isometric_plateau<T: Real>(
             "isometric contraction at {freq_hz} Hz: the frequency must be in (0, 100] Hz"
         )));
     }
-    let pw = PulseWidth::new(T::from_f64(pw_us)).map_err(|e| {
-        Error::Identification(format!("isometric contraction at {pw_us} µs: {e}"))
-    })?;
+    let pw = PulseWidth::new(T::from_f64(pw_us))
+        .map_err(|e| Error::Identification(format!("isometric contraction at {pw_us} µs: {e}")))?;
     let alpha_pulse = if pw_us > 0.0 {
         p.recruitment(pw)
     } else {
@@ -212,7 +211,10 @@ pub fn pattern_from_columns(
     let mut t = Vec::new();
     let (mut pw, mut hz, mut amp) = (Vec::new(), Vec::new(), Vec::new());
     for i in 0..t_s.len() {
-        let same = i > 0 && pw_us[i] == pw_us[i - 1] && freq_hz[i] == freq_hz[i - 1] && amp_ma[i] == amp_ma[i - 1];
+        let same = i > 0
+            && pw_us[i] == pw_us[i - 1]
+            && freq_hz[i] == freq_hz[i - 1]
+            && amp_ma[i] == amp_ma[i - 1];
         if !same {
             t.push(t_s[i]);
             pw.push(pw_us[i]);
@@ -246,7 +248,8 @@ mod tests {
         let hi = isometric_plateau(&p, 60f64.to_radians(), 400.0, 20.0).unwrap();
         assert!(hi > 3.0 * lo && lo > 0.0, "{lo} {hi}");
         // d(torque)/d(Fcm) from the dual run against a central difference.
-        let mut pd: MuscleParams<Dual<1>> = KneeParams::<f64>::default().cast::<Dual<1>>().quadriceps;
+        let mut pd: MuscleParams<Dual<1>> =
+            KneeParams::<f64>::default().cast::<Dual<1>>().quadriceps;
         pd.f_cm = Dual::input(p.f_cm, 0);
         let d = isometric_plateau(&pd, 60f64.to_radians(), 300.0, 20.0).unwrap();
         let f = |fcm: f64| {
