@@ -54,7 +54,7 @@ use myostim_core::knee::KneeParams;
 use dual::Dual;
 pub use lsq::FitStatus;
 use protocol::{AngleTrial, IsometricTrial, Protocol};
-use sim::{isometric_plateau, knee_angles, pattern_from_columns};
+use sim::{isometric_plateau, knee_angles, knee_angles_with_stats, pattern_from_columns};
 
 use crate::{Error, Result};
 
@@ -796,6 +796,23 @@ fn angle_residuals<const N: usize>(
         .collect())
 }
 
+/// A note when the refitted model, run on the trial, left its valid range (the CE
+/// strain-rate denominator guard engaged; SAFETY.md: such a model must not drive a
+/// stimulation controller).
+fn guard_note(
+    model: &KneeParams<f64>,
+    pattern: &crate::pattern::StimPattern,
+    d: &AngleTrial,
+) -> Result<Option<String>> {
+    let (_, stats) = knee_angles_with_stats(model, pattern, None, &d.t_s)?;
+    Ok((stats.denominator_guards > 0).then(|| {
+        format!(
+            "warning: with the identified parameters the CE strain-rate denominator guard engaged {} times on this trial: the model left its valid range",
+            stats.denominator_guards
+        )
+    }))
+}
+
 /// (e) Fcm, Kcm, Uc, Ur from the dynamic trial.
 fn mechanical(d: &AngleTrial, model: &mut KneeParams<f64>) -> Result<StepReport> {
     let names = [
@@ -846,10 +863,13 @@ fn mechanical(d: &AngleTrial, model: &mut KneeParams<f64>) -> Result<StepReport>
         points: d.t_s.len(),
         iterations: fit.iterations,
         status: fit.status.as_str(),
-        notes: vec![format!(
+        notes: [format!(
             "Fcm and Kcm are given c1 = {} (only c1·Fcm and c1·Kcm are determined)",
             q.c1
-        )],
+        )]
+        .into_iter()
+        .chain(guard_note(model, &pattern, d)?)
+        .collect(),
     })
 }
 
@@ -884,9 +904,12 @@ fn fcm_update(d: &AngleTrial, model: &mut KneeParams<f64>) -> Result<StepReport>
         points: d.t_s.len(),
         iterations: fit.iterations,
         status: fit.status.as_str(),
-        notes: vec![format!(
+        notes: [format!(
             "Fcm {:.2} N → {:.2} N; trajectory NRMSD {nr_before:.3} % → {nr:.3} %",
             base.quadriceps.f_cm, fit.x[0]
-        )],
+        )]
+        .into_iter()
+        .chain(guard_note(model, &pattern, d)?)
+        .collect(),
     })
 }

@@ -10,7 +10,7 @@
 //!   series element reset to `Fc = 0` after a step.
 //! * Free-knee trials (pendulum, dynamic): the core's knee simulation, unchanged.
 
-use myostim_core::knee::{self, KneeParams, MuscleInputs, SimConfig};
+use myostim_core::knee::{self, KneeParams, MuscleInputs, SimConfig, SimStats};
 use myostim_core::muscle::{self, Drive, MuscleParams, MuscleState};
 use myostim_core::pattern::{Channel, Pattern};
 use myostim_core::units::{Micros, PulseWidth};
@@ -148,6 +148,16 @@ pub fn knee_angles<T: Real>(
     initial_angle: Option<T>,
     times_s: &[f64],
 ) -> Result<Vec<T>> {
+    knee_angles_with_stats(params, pattern, initial_angle, times_s).map(|(a, _)| a)
+}
+
+/// [`knee_angles`] and the run's counters (denominator guards, slack resets).
+pub fn knee_angles_with_stats<T: Real>(
+    params: &KneeParams<T>,
+    pattern: &StimPattern,
+    initial_angle: Option<T>,
+    times_s: &[f64],
+) -> Result<(Vec<T>, SimStats)> {
     let t_end = times_s.last().copied().unwrap_or(0.0);
     let duration = Micros::from_seconds(t_end)
         .filter(|d| d.0 > 0)
@@ -176,7 +186,7 @@ pub fn knee_angles<T: Real>(
     };
     let mut t_out = Vec::with_capacity(duration.0 as usize / 1000 + 2);
     let mut th = Vec::with_capacity(duration.0 as usize / 1000 + 2);
-    knee::simulate(params, &core, inputs, &config, duration, 1, |o| {
+    let stats = knee::simulate(params, &core, inputs, &config, duration, 1, |o| {
         t_out.push(o.t.as_seconds_f64());
         th.push(o.theta);
     })
@@ -197,7 +207,7 @@ pub fn knee_angles<T: Real>(
         let a = th[i] + (th[(i + 1).min(th.len() - 1)] - th[i]) * T::from_f64(w);
         out.push(a * deg);
     }
-    Ok(out)
+    Ok((out, stats))
 }
 
 /// The quadriceps pattern that a dynamic trial's stimulation columns describe: each
