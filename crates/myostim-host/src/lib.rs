@@ -8,6 +8,8 @@
 //!   conversion to the core's borrowed [`myostim_core::pattern::Pattern`].
 //! * [`simulate`]: runs of the core's knee simulation, collected as a [`simulate::Trajectory`]
 //!   with unit-carrying column names, written as CSV or JSON.
+//! * [`identify`]: subject-specific identification of the knee model from a protocol
+//!   folder (paper 1 §2.3.3), and the simulation of a whole protocol from a known model.
 //! * [`io`]: reading files with errors that name them, and atomic writes (a temporary
 //!   file renamed into place, so that a failed run never leaves a half-written output).
 #![deny(missing_docs)]
