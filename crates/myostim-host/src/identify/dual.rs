@@ -149,12 +149,13 @@ impl<const N: usize> Real for Dual<N> {
         self.chain(e, e)
     }
     fn sin(self) -> Self {
-        self.chain(self.v.sin(), self.v.cos())
+        self.chain(<f64 as Real>::sin(self.v), <f64 as Real>::cos(self.v))
     }
     fn cos(self) -> Self {
-        self.chain(self.v.cos(), -self.v.sin())
+        self.chain(<f64 as Real>::cos(self.v), -<f64 as Real>::sin(self.v))
     }
     fn abs(self) -> Self {
+        // The value is |v| exactly, as libm's fabs.
         if self.v < 0.0 {
             -self
         } else {
@@ -162,7 +163,7 @@ impl<const N: usize> Real for Dual<N> {
         }
     }
     fn sqrt(self) -> Self {
-        let s = self.v.sqrt();
+        let s = <f64 as Real>::sqrt(self.v);
         // At 0 the derivative is infinite; report 0 rather than NaN (sqrt only appears
         // in the core's reporting paths, never on a parameter's path to the output).
         let ds = if s > 0.0 { 0.5 / s } else { 0.0 };
@@ -173,8 +174,9 @@ impl<const N: usize> Real for Dual<N> {
     }
 }
 
-/// `exp` with the same bits as the core's `f64` (which goes through libm): the value
-/// of a dual run then equals the plain `f64` run's bit for bit.
+/// `exp` with the same bits as the core's `f64` (which goes through libm). With sin,
+/// cos and sqrt also taken from the `f64` implementation, the value of a dual run
+/// equals the plain `f64` run's bit for bit (tested in `sim`).
 #[inline]
 fn libm_exp(x: f64) -> f64 {
     <f64 as Real>::exp(x)

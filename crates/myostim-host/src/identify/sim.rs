@@ -268,7 +268,37 @@ mod tests {
             isometric_plateau(&q, 60f64.to_radians(), 300.0, 20.0).unwrap()
         };
         let fd = (f(p.f_cm + 1e-3) - f(p.f_cm - 1e-3)) / 2e-3;
-        assert!((d.v - f(p.f_cm)).abs() < 1e-12);
+        assert_eq!(d.v, f(p.f_cm), "the dual run's value is the f64 run's");
         assert!((d.d[0] - fd).abs() < 1e-6 * fd.abs(), "{} vs {fd}", d.d[0]);
+    }
+
+    #[test]
+    fn a_dual_knee_run_has_the_f64_values_and_exact_derivatives() {
+        // The pendulum drop (sin of the angle on every step) and d(angle)/d(J).
+        let t: Vec<f64> = (0..=200).map(|i| i as f64 * 0.01).collect();
+        let off = vec![0.0; t.len()];
+        let pattern = pattern_from_columns(&t, &off, &vec![20.0; t.len()], &off).unwrap();
+        let p = KneeParams::<f64>::default();
+        let a = knee_angles(&p, &pattern, Some(0.5), &t).unwrap();
+        let mut pd: KneeParams<Dual<1>> = p.cast();
+        pd.joint.inertia = Dual::input(p.joint.inertia, 0);
+        let ad = knee_angles(&pd, &pattern, Some(Dual::constant(0.5)), &t).unwrap();
+        let h = 1e-6;
+        let mut plus = p;
+        plus.joint.inertia += h;
+        let mut minus = p;
+        minus.joint.inertia -= h;
+        let ap = knee_angles(&plus, &pattern, Some(0.5), &t).unwrap();
+        let am = knee_angles(&minus, &pattern, Some(0.5), &t).unwrap();
+        for i in 0..t.len() {
+            assert_eq!(ad[i].v, a[i], "value at {} s", t[i]);
+            let fd = (ap[i] - am[i]) / (2.0 * h);
+            assert!(
+                (ad[i].d[0] - fd).abs() < 1e-5 * (1.0 + fd.abs()),
+                "{} s: {} vs {fd}",
+                t[i],
+                ad[i].d[0]
+            );
+        }
     }
 }
