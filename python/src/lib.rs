@@ -3,6 +3,7 @@
 //! myostim's exception classes; it computes nothing itself.
 
 mod errors;
+mod identify;
 mod muscle;
 mod safety;
 
@@ -350,6 +351,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     errors::register(m)?;
     safety::register(m)?;
     muscle::register(m)?;
+    identify::register(m)?;
     m.add(
         "PULSE_WIDTH_CEILING_US",
         myostim_core::units::PULSE_WIDTH_CEILING_US,

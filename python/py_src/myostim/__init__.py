@@ -23,6 +23,11 @@ over a pattern: every emitted pulse and every event), ``Pattern.encode``/``decod
 True
 """
 
+import json as _json
+from os import PathLike as _PathLike
+from typing import Any as _Any, Optional as _Optional, Union as _Union
+
+from myostim import _native
 from myostim._native import (
     MAX_CHANNELS,
     PULSE_WIDTH_CEILING_US,
@@ -51,7 +56,30 @@ from myostim._native import (
     ding_force,
     invert_activation,
     fit_activation_scaling,
+    simulate_protocol,
 )
+
+
+def identify(
+    step: str,
+    data: _Union[str, "_PathLike[str]"],
+    model: _Optional[KneeModel] = None,
+) -> tuple[KneeModel, dict[str, _Any]]:
+    """Identifies the knee model from a protocol folder (paper 1 §2.3.3; see
+    docs/identification.md for the folder layout and CSV formats).
+
+    ``step`` is ``"geometry"``, ``"passive"``, ``"force-length"``, ``"recruitment"``,
+    ``"mechanical"``, ``"fcm-update"`` or ``"all"``; ``model`` is the starting model
+    (default: the built-in one), whose other parameters are kept. Returns the
+    identified model and the report: ``report["steps"]`` lists per step its
+    ``estimates`` (name, value, std_error), ``residual_rms`` in ``residual_unit``,
+    ``nrmsd_percent`` and, for the Fcm update, ``nrmsd_before_percent``. Data that
+    cannot determine a parameter raise :class:`IdentificationError`; a malformed CSV
+    raises :class:`TableError` naming the line and column.
+    """
+    fitted, report = _native.identify(step, data, model)
+    return fitted, _json.loads(report)
+
 
 __all__ = [
     "MAX_CHANNELS",
@@ -81,4 +109,6 @@ __all__ = [
     "ding_force",
     "invert_activation",
     "fit_activation_scaling",
+    "identify",
+    "simulate_protocol",
 ]

@@ -291,3 +291,23 @@ def invert_activation(
 def fit_activation_scaling(a_ref: _Values, a_model: _Values) -> dict[str, float]:
     """Paper 2's eq. 10: C1, C2 minimising Σ (a_ref − (a_model − C1)/C2)²; keys c1, c2,
     residual, rms."""
+def identify(
+    step: str,
+    data: Union[str, PathLike[str]],
+    model: Optional[KneeModel] = None,
+) -> tuple[KneeModel, str]:
+    """Runs an identification step on a protocol folder; returns the identified model
+    and the report as JSON text (``myostim.identify`` parses it)."""
+
+def simulate_protocol(
+    model: KneeModel,
+    out: Union[str, PathLike[str]],
+    *,
+    noise: Union[None, Literal["none", "realistic"], Mapping[str, float]] = None,
+    seed: int = 1,
+    later_fcm_factor: float = 0.75,
+) -> None:
+    """Writes every trial of the identification protocol into the folder ``out``,
+    simulated from ``model``; ``noise`` levels (standard deviations) are ``angle_deg``,
+    ``torque_N_m``, ``plateau_torque_N_m``, ``length_m``; the repeat trial uses
+    ``later_fcm_factor`` × Fcm."""
