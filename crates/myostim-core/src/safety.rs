@@ -560,20 +560,23 @@ pub struct Event {
     pub limit: f64,
 }
 
-/// The on-time of a channel in the last second, in ten buckets of 100 ms (the window
-/// covers between 0.9 and 1 s plus the current bucket: conservative).
+/// The on-time of a channel in the last second, in buckets of 100 ms: the current
+/// bucket and the ten before it, so the total covers at least the last full second
+/// (between 1.0 and 1.1 s: conservative; with ten buckets it would cover only 0.9–1 s
+/// and let up to one bucket's on-time more through in a sliding second).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 struct DutyWindow {
-    buckets: [u32; 10],
+    buckets: [u32; DutyWindow::BUCKETS as usize],
     current: u64,
 }
 
 impl DutyWindow {
     const BUCKET_US: u64 = 100_000;
+    const BUCKETS: u64 = 11;
 
     fn new() -> Self {
         DutyWindow {
-            buckets: [0; 10],
+            buckets: [0; DutyWindow::BUCKETS as usize],
             current: 0,
         }
     }
@@ -581,9 +584,9 @@ impl DutyWindow {
     fn advance(&mut self, t_us: u64) {
         let b = t_us / Self::BUCKET_US;
         if b > self.current {
-            let n = (b - self.current).min(10);
+            let n = (b - self.current).min(Self::BUCKETS);
             for k in 1..=n {
-                let idx = ((self.current + k) % 10) as usize;
+                let idx = ((self.current + k) % Self::BUCKETS) as usize;
                 if let Some(slot) = self.buckets.get_mut(idx) {
                     *slot = 0;
                 }
@@ -597,7 +600,10 @@ impl DutyWindow {
     }
 
     fn add(&mut self, on_us: u32) {
-        if let Some(slot) = self.buckets.get_mut((self.current % 10) as usize) {
+        if let Some(slot) = self
+            .buckets
+            .get_mut((self.current % Self::BUCKETS) as usize)
+        {
             *slot = slot.saturating_add(on_us);
         }
     }
@@ -609,6 +615,10 @@ struct ChannelState {
     train_start_us: u64,
     last_amplitude_ua: u32,
     last_width_us: u32,
+    /// Set by a re-arm: the next pulse ramps up from zero. The timing state (last
+    /// pulse, train start, duty) is kept, so a re-arm cannot shorten the minimum
+    /// interval, lengthen the longest train or reset the duty window.
+    ramp_from_zero: bool,
     faulted: bool,
     duty: DutyWindow,
 }
@@ -620,6 +630,7 @@ impl ChannelState {
             train_start_us: 0,
             last_amplitude_ua: 0,
             last_width_us: 0,
+            ramp_from_zero: false,
             faulted: false,
             duty: DutyWindow::new(),
         }
@@ -685,7 +696,8 @@ impl Supervisor {
             limits,
             channels: [ChannelState::new(); MAX_CHANNELS],
             last_feed_us: now_us,
-            last_command_us: 0,
+            // Nothing before the supervisor's start is in order.
+            last_command_us: now_us,
             watchdog_tripped: false,
             estop: false,
             stage_free_at: None,
@@ -814,7 +826,8 @@ impl Supervisor {
     }
 
     /// Re-arms after a watchdog trip or channel faults: clears them, feeds the
-    /// watchdog, and restarts every channel's train (so outputs ramp up again). Refused
+    /// watchdog, and makes every channel ramp up again from zero. The channels' timing
+    /// (minimum interval, train length, duty window) carries on across it. Refused
     /// (returns false, with an event) while the emergency stop is latched.
     pub fn rearm(&mut self, now_us: u64, sink: &mut impl EventSink) -> bool {
         if self.estop {
@@ -827,7 +840,7 @@ impl Supervisor {
             c.faulted = false;
             c.last_amplitude_ua = 0;
             c.last_width_us = 0;
-            c.last_pulse_us = None;
+            c.ramp_from_zero = true;
         }
         self.record(sink, ev(now_us, None, Reason::Rearmed, 0.0, 0.0, 0.0));
         true
@@ -941,6 +954,8 @@ impl Supervisor {
             .is_none_or(|last| t_us.saturating_sub(last) > u64::from(lim.train_break_us));
         let (train_start, prev_amp, prev_width) = if new_train {
             (t_us, 0, 0)
+        } else if state.ramp_from_zero {
+            (state.train_start_us, 0, 0)
         } else {
             (
                 state.train_start_us,
@@ -1091,11 +1106,36 @@ impl Supervisor {
             s.train_start_us = train_start;
             s.last_amplitude_ua = amp;
             s.last_width_us = width;
+            s.ramp_from_zero = false;
             s.duty = duty;
         }
         self.stage_free_at = Some(pulse.end_us());
         self.emitted += 1;
         Some(pulse)
+    }
+
+    /// Records that the scheduler dropped a pulse of `channel` due at `t_us` because
+    /// keeping the channels apart would have delayed it by `delay_us` (more than
+    /// `max_schedule_delay_us`): an event, counted like the supervisor's own.
+    pub fn schedule_dropped(
+        &mut self,
+        t_us: u64,
+        channel: u8,
+        delay_us: u64,
+        sink: &mut impl EventSink,
+    ) {
+        let limit = f64::from(self.limits.max_schedule_delay_us);
+        self.record(
+            sink,
+            ev(
+                t_us,
+                Some(channel),
+                Reason::ScheduleDelayExceeded,
+                delay_us as f64,
+                0.0,
+                limit,
+            ),
+        );
     }
 
     fn fault(&mut self, idx: usize) {
@@ -1576,6 +1616,61 @@ mod tests {
         assert!(ev.contains(&Reason::Overlap));
         assert!(ev.contains(&Reason::OutOfOrder));
         assert!(ev.contains(&Reason::TrainTooLong));
+    }
+
+    #[test]
+    fn a_rearm_keeps_the_channels_timing_and_ramps_up_again() {
+        let mut limits = Limits::default();
+        limits.channels[0].max_train_us = 100_000;
+        let mut s = Supervisor::new(limits, 0).unwrap();
+        let mut sink = |_: &Event| {};
+        assert!(s.submit(&cmd(0, 100.0, 5.0), 0, &mut sink).is_some());
+        assert!(s.rearm(1_000, &mut sink));
+        // 2 ms after the last pulse: still too soon for a 5 ms minimum interval.
+        assert!(s.submit(&cmd(0, 100.0, 5.0), 2_000, &mut sink).is_none());
+        assert_eq!(s.count(Some(0), Reason::TooSoon), 1);
+        // The train started at 0 goes on across the re-arm (max 100 ms), ramping
+        // up from zero again.
+        let p = s.submit(&cmd(0, 100.0, 25.0), 50_000, &mut sink).unwrap();
+        assert_eq!(p.first.amplitude_ua, 10_000);
+        assert!(s.rearm(60_000, &mut sink));
+        assert!(s.submit(&cmd(0, 100.0, 5.0), 100_000, &mut sink).is_none());
+        assert_eq!(s.count(Some(0), Reason::TrainTooLong), 1);
+    }
+
+    #[test]
+    fn the_duty_window_covers_a_whole_sliding_second() {
+        let mut limits = Limits::default();
+        let c = &mut limits.channels[0];
+        c.max_on_time_per_s_us = 8_400; // ten pulses of 2 × 420 µs
+        c.max_width_step_us = 420;
+        c.max_amplitude_step_ua = 100_000;
+        let mut s = Supervisor::new(limits, 0).unwrap();
+        let mut sink = |_: &Event| {};
+        // Ten pulses late in the first 100 ms bucket, 5 ms apart.
+        for k in 0..10u64 {
+            s.feed(50_000 + k * 5_000);
+            assert!(s
+                .submit(&cmd(0, 420.0, 5.0), 50_000 + k * 5_000, &mut sink)
+                .is_some());
+        }
+        // 1.06 s: the second up to now holds the pulses at 0.065–0.095 s.
+        s.feed(1_060_000);
+        assert!(s
+            .submit(&cmd(0, 420.0, 5.0), 1_060_000, &mut sink)
+            .is_none());
+        assert_eq!(s.count(Some(0), Reason::DutyExceeded), 1);
+    }
+
+    #[test]
+    fn nothing_before_the_supervisors_start_is_in_order() {
+        let mut s = Supervisor::new(Limits::default(), 10_000).unwrap();
+        let mut ev = Vec::new();
+        assert!(s
+            .submit(&cmd(0, 100.0, 5.0), 5_000, &mut |e: &Event| ev
+                .push(e.reason))
+            .is_none());
+        assert_eq!(ev, vec![Reason::OutOfOrder]);
     }
 
     #[test]

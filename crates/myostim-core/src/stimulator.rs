@@ -16,9 +16,7 @@
 //! ([`check_pattern`]); one violation and it is refused.
 
 use crate::pattern::{Pattern, Pulse, PulseTimes};
-use crate::safety::{
-    check_pattern, Event, EventSink, Limits, Reason, Scheduler, Supervisor, MAX_CHANNELS,
-};
+use crate::safety::{check_pattern, Event, EventSink, Limits, Scheduler, Supervisor, MAX_CHANNELS};
 use crate::stim::{BiphasicPulse, PulseCommand};
 use crate::units::Micros;
 use crate::Real;
@@ -176,15 +174,7 @@ impl<'a, T: Real> Stimulator<'a, T> {
                     }
                 }
                 Err(delay) => {
-                    let limit = f64::from(self.supervisor.limits().max_schedule_delay_us);
-                    events.event(&Event {
-                        t_us: t,
-                        channel: Some(ch as u8),
-                        reason: Reason::ScheduleDelayExceeded,
-                        requested: delay as f64,
-                        applied: 0.0,
-                        limit,
-                    });
+                    self.supervisor.schedule_dropped(t, ch as u8, delay, events);
                 }
             }
         }

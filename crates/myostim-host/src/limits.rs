@@ -208,7 +208,7 @@ fn value_error(message: String) -> Error {
 /// The file's value `v` (in the key's unit) as the core's integer.
 fn to_int(table: &str, key: &Key, v: f64) -> Result<u64> {
     let x = v * key.scale;
-    if !x.is_finite() || x < 0.0 || x > 1.0e15 {
+    if !x.is_finite() || !(0.0..=1.0e15).contains(&x) {
         return Err(value_error(format!(
             "{table}.{} = {v}: must be a finite number ≥ 0",
             key.file
