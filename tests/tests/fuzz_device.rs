@@ -87,7 +87,11 @@ fn random_pattern(r: &mut Rng) -> DevicePattern {
         let mut v = Vec::new();
         for _ in 0..1 + r.below(8) {
             let w = r.below(421) as f32;
-            let a_max = if w > 0.0 { (42_000.0 / w).min(100.0) } else { 100.0 };
+            let a_max = if w > 0.0 {
+                (42_000.0 / w).min(100.0)
+            } else {
+                100.0
+            };
             let a = (r.unit() * f64::from(a_max) * 0.999) as f32;
             let f = if r.chance(1, 5) {
                 0.0
@@ -206,7 +210,13 @@ fn mutate(r: &mut Rng, b: &mut Vec<u8>, other: &[u8]) -> bool {
                 b.push(r.next() as u8);
             }
         }
-        6 if len > 0 => b[0] = if r.chance(1, 2) { VERSION + 1 } else { r.next() as u8 },
+        6 if len > 0 => {
+            b[0] = if r.chance(1, 2) {
+                VERSION + 1
+            } else {
+                r.next() as u8
+            }
+        }
         7 => {
             // A varint (lengths, counts, times, enum tags): a small byte nudged.
             let small: Vec<usize> = (1..b.len()).filter(|&i| b[i] < 0x80).collect();
@@ -404,6 +414,9 @@ fn mutated_and_random_device_bytes_never_get_past_the_checks() {
             stats.rejected.iter().all(|&n| n > 0),
             "some rejection never seen: {stats:?}"
         );
-        assert!(stats.played > 0 && stats.pulses > 0, "nothing played: {stats:?}");
+        assert!(
+            stats.played > 0 && stats.pulses > 0,
+            "nothing played: {stats:?}"
+        );
     }
 }
