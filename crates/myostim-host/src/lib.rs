@@ -8,6 +8,8 @@
 //!   conversion to the core's borrowed [`myostim_core::pattern::Pattern`].
 //! * [`simulate`]: runs of the core's knee simulation, collected as a [`simulate::Trajectory`]
 //!   with unit-carrying column names, written as CSV or JSON.
+//! * [`opensim`]: OpenSim `.sto`/`.mot` tables, read and written in OpenSim's layout.
+//! * [`record`]: MCAP recordings with JSON-schema channels, written and read back.
 //! * [`io`]: reading files with errors that name them, and atomic writes (a temporary
 //!   file renamed into place, so that a failed run never leaves a half-written output).
 #![deny(missing_docs)]
@@ -16,7 +18,9 @@ pub mod error;
 pub mod io;
 pub mod limits;
 pub mod model;
+pub mod opensim;
 pub mod pattern;
+pub mod record;
 pub mod simulate;
 pub mod supervise;
 

@@ -1,0 +1,818 @@
+//! Recordings as MCAP files (<https://mcap.dev>), readable by the `mcap` Python package and
+//! by Foxglove.
+//!
+//! Every channel carries JSON messages (`message_encoding = "json"`) with a JSON Schema
+//! (`schema encoding = "jsonschema"`). A schema here is *flat*: an object whose fields are
+//! numbers, integers or strings, each with a unit-carrying name and a description, so
+//! that each channel reads back as columns ([`Recording::read`],
+//! `myostim.read_recording`). Log and publish times are nanoseconds since the start of
+//! the run (the MCAP spec leaves the epoch to the writer; ours is t = 0 of the
+//! simulation or pattern), and the file carries a `myostim` metadata record that says
+//! so (`time_base`).
+//!
+//! Writing: make a [`Recorder`], add channels with their [`Schema`], [`Recorder::log`]
+//! messages, then [`Recorder::finish`], which writes the file atomically. The standard
+//! channels have ready schemas and helpers:
+//!
+//! | topic | schema | written by |
+//! |---|---|---|
+//! | `/knee/state` | [`knee_state_schema`] | [`record_trajectory`] (`simulate`) |
+//! | `/muscle/<name>/state` | [`muscle_state_schema`] | [`record_trajectory`], muscle simulations |
+//! | `/stim/pulses` | [`pulse_schema`] | [`record_pulses`] (`pattern supervise`) |
+//! | `/safety/events` | [`event_schema`] | [`record_events`] (`pattern supervise`) |
+//! | `/synthesis/iterations` | [`synthesis_iteration_schema`] | synthesis |
+//! | `/coactuation/frame` | [`coactuation_frame_schema`] | co-actuation |
+
+use std::collections::BTreeMap;
+use std::io::Cursor;
+use std::path::Path;
+
+use mcap::records::MessageHeader;
+use myostim_core::safety::Event;
+use myostim_core::stim::BiphasicPulse;
+use serde_json::{Map, Value};
+
+use crate::simulate::{MuscleSeries, Trajectory};
+use crate::{Error, Result};
+
+/// The `time_base` metadata value: what log times count.
+pub const TIME_BASE: &str = "nanoseconds since the start of the run";
+
+/// The type of one field of a flat schema.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Kind {
+    /// A floating-point number (JSON `number`; non-finite values are written as `null`).
+    Number,
+    /// A whole number (JSON `integer`).
+    Integer,
+    /// An optional whole number (`integer` or `null`), e.g. a device-wide event's channel.
+    OptionalInteger,
+    /// Text (JSON `string`).
+    Text,
+}
+
+/// One field of a flat schema.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Field {
+    /// The field's name, carrying its unit (`force_N`, `t_us`).
+    pub name: String,
+    /// Its type.
+    pub kind: Kind,
+    /// What it is, with its unit.
+    pub description: String,
+}
+
+impl Field {
+    /// A field.
+    pub fn new(name: &str, kind: Kind, description: &str) -> Self {
+        Field {
+            name: name.into(),
+            kind,
+            description: description.into(),
+        }
+    }
+}
+
+/// A flat JSON Schema: a named object type with typed, described fields, all required.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Schema {
+    /// The schema's name (`myostim.KneeState`).
+    pub name: String,
+    /// What one message is.
+    pub description: String,
+    /// The fields, in message order.
+    pub fields: Vec<Field>,
+}
+
+impl Schema {
+    /// The JSON Schema document.
+    pub fn to_json_schema(&self) -> Value {
+        let mut props = Map::new();
+        for f in &self.fields {
+            let ty = match f.kind {
+                Kind::Number => serde_json::json!(["number", "null"]),
+                Kind::Integer => serde_json::json!("integer"),
+                Kind::OptionalInteger => serde_json::json!(["integer", "null"]),
+                Kind::Text => serde_json::json!("string"),
+            };
+            props.insert(
+                f.name.clone(),
+                serde_json::json!({"type": ty, "description": f.description}),
+            );
+        }
+        let required: Vec<&str> = self.fields.iter().map(|f| f.name.as_str()).collect();
+        serde_json::json!({
+            "$schema": "https://json-schema.org/draft/2020-12/schema",
+            "title": self.name,
+            "description": self.description,
+            "type": "object",
+            "properties": props,
+            "required": required,
+            "additionalProperties": false,
+        })
+    }
+
+    /// Reads a flat schema back from its JSON Schema text (as stored in a recording).
+    pub fn from_json_schema(name: &str, text: &[u8]) -> Option<Self> {
+        let v: Value = serde_json::from_slice(text).ok()?;
+        let props = v.get("properties")?.as_object()?;
+        let fields = props
+            .iter()
+            .map(|(k, p)| {
+                let ty = p.get("type")?;
+                let types: Vec<&str> = match ty {
+                    Value::String(s) => vec![s.as_str()],
+                    Value::Array(a) => a.iter().filter_map(Value::as_str).collect(),
+                    _ => return None,
+                };
+                let kind = if types.contains(&"string") {
+                    Kind::Text
+                } else if types.contains(&"integer") {
+                    if types.contains(&"null") {
+                        Kind::OptionalInteger
+                    } else {
+                        Kind::Integer
+                    }
+                } else if types.contains(&"number") {
+                    Kind::Number
+                } else {
+                    return None;
+                };
+                let description = p
+                    .get("description")
+                    .and_then(Value::as_str)
+                    .unwrap_or("")
+                    .to_string();
+                Some(Field {
+                    name: k.clone(),
+                    kind,
+                    description,
+                })
+            })
+            .collect::<Option<Vec<_>>>()?;
+        Some(Schema {
+            name: name.into(),
+            description: v
+                .get("description")
+                .and_then(Value::as_str)
+                .unwrap_or("")
+                .into(),
+            fields,
+        })
+    }
+}
+
+fn num(n: &str, d: &str) -> Field {
+    Field::new(n, Kind::Number, d)
+}
+
+/// `/knee/state`: the knee's angle and velocity.
+pub fn knee_state_schema() -> Schema {
+    Schema {
+        name: "myostim.KneeState".into(),
+        description: "State of the seated knee at one instant".into(),
+        fields: vec![
+            num("t_s", "time since the start (s)"),
+            num(
+                "knee_flexion_deg",
+                "knee flexion (degrees; 0 = full extension)",
+            ),
+            num("knee_velocity_deg_s", "knee flexion velocity (degrees/s)"),
+        ],
+    }
+}
+
+/// `/muscle/<name>/state`: one muscle's state; `fields` are the model's quantities
+/// (unit-carrying name, description with unit), after `t_s`.
+pub fn muscle_state_schema(fields: &[(&str, &str)]) -> Schema {
+    let mut f = vec![num("t_s", "time since the start (s)")];
+    f.extend(fields.iter().map(|(n, d)| num(n, d)));
+    Schema {
+        name: "myostim.MuscleState".into(),
+        description: "State of one stimulated muscle at one instant".into(),
+        fields: f,
+    }
+}
+
+/// The fields of the knee model's muscles in `/muscle/<name>/state`.
+pub const KNEE_MUSCLE_FIELDS: [(&str, &str); 6] = [
+    ("force_N", "muscle force (N)"),
+    (
+        "recruitment",
+        "recruitment commanded by the pattern (fraction of fibres, 0–1)",
+    ),
+    ("torque_N_m", "torque about the knee (N·m)"),
+    ("pi_c", "chemical control Πc (0–1)"),
+    ("stiffness_N_per_m", "contractile element stiffness (N/m)"),
+    ("ce_strain", "contractile element strain (dimensionless)"),
+];
+
+/// `/stim/pulses`: one biphasic pulse that left the safety supervisor.
+pub fn pulse_schema() -> Schema {
+    Schema {
+        name: "myostim.StimPulse".into(),
+        description: "One biphasic pulse emitted by the supervisor".into(),
+        fields: vec![
+            Field::new(
+                "t_us",
+                Kind::Integer,
+                "leading edge (µs since the start of the pattern)",
+            ),
+            Field::new("channel", Kind::Integer, "output channel (0-based)"),
+            Field::new("muscle", Kind::Text, "the stimulated muscle"),
+            Field::new(
+                "phase_width_us",
+                Kind::Integer,
+                "width of each phase (µs)",
+            ),
+            Field::new(
+                "interphase_gap_us",
+                Kind::Integer,
+                "gap between the phases (µs)",
+            ),
+            num("amplitude_mA", "amplitude of the phases (mA)"),
+            num("charge_nC", "charge of one phase (nC)"),
+        ],
+    }
+}
+
+/// `/safety/events`: one clamp, refusal or trip of the supervisor.
+pub fn event_schema() -> Schema {
+    Schema {
+        name: "myostim.SafetyEvent".into(),
+        description: "One clamp, refusal or trip of the safety supervisor".into(),
+        fields: vec![
+            Field::new("t_us", Kind::Integer, "when (µs since the start)"),
+            Field::new(
+                "channel",
+                Kind::OptionalInteger,
+                "output channel (0-based), null for device-wide events",
+            ),
+            Field::new("event", Kind::Text, "what happened"),
+            num(
+                "requested",
+                "the requested value (in unit; null where it was not a number)",
+            ),
+            num("applied", "the applied value (in unit; 0 for a refusal)"),
+            num("limit", "the limit involved (in unit, nC for a charge limit; 0 if none)"),
+            Field::new("unit", Kind::Text, "unit of requested, applied and limit"),
+        ],
+    }
+}
+
+/// `/synthesis/iterations`: one iteration of a pattern synthesis; `criteria` are the
+/// objective's terms (unit-carrying name, description with unit).
+pub fn synthesis_iteration_schema(criteria: &[(&str, &str)]) -> Schema {
+    let mut f = vec![
+        Field::new("iteration", Kind::Integer, "iteration number (0-based)"),
+        num("cost", "the objective's value (dimensionless)"),
+    ];
+    f.extend(criteria.iter().map(|(n, d)| num(n, d)));
+    Schema {
+        name: "myostim.SynthesisIteration".into(),
+        description: "One iteration of a stimulation-pattern synthesis".into(),
+        fields: f,
+    }
+}
+
+/// `/coactuation/frame`: one instant of a co-actuated joint; per muscle its torque
+/// (`<m>_torque_N_m`) and activation (`<m>_activation`).
+pub fn coactuation_frame_schema(muscles: &[&str]) -> Schema {
+    let mut f = vec![
+        num("t_s", "time since the start (s)"),
+        num("joint_torque_N_m", "joint torque required (N·m)"),
+        num("orthosis_torque_N_m", "torque delivered by the orthosis (N·m)"),
+    ];
+    for m in muscles {
+        f.push(num(
+            &format!("{m}_torque_N_m"),
+            &format!("torque delivered by {m} (N·m)"),
+        ));
+        f.push(num(
+            &format!("{m}_activation"),
+            &format!("activation of {m} (0–1)"),
+        ));
+    }
+    Schema {
+        name: "myostim.CoactuationFrame".into(),
+        description: "Joint torque shared between muscles and orthosis at one instant".into(),
+        fields: f,
+    }
+}
+
+/// A channel added to a [`Recorder`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ChannelId(u16);
+
+fn rec_error(message: String) -> Error {
+    Error::Recording {
+        origin: None,
+        message,
+    }
+}
+
+fn mcap_error(e: mcap::McapError) -> Error {
+    rec_error(format!("MCAP: {e}"))
+}
+
+/// Writes an MCAP recording in memory; [`Recorder::finish`] puts it in its file.
+pub struct Recorder {
+    writer: mcap::Writer<Cursor<Vec<u8>>>,
+    channels: Vec<(String, Schema, u32)>,
+    metadata: BTreeMap<String, String>,
+}
+
+impl std::fmt::Debug for Recorder {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Recorder")
+            .field(
+                "channels",
+                &self.channels.iter().map(|c| &c.0).collect::<Vec<_>>(),
+            )
+            .finish()
+    }
+}
+
+impl Recorder {
+    /// A new recording; `command` (e.g. `simulate`) goes into its `myostim` metadata.
+    pub fn new(command: &str) -> Result<Self> {
+        let options = mcap::WriteOptions::new()
+            .compression(None)
+            .library(format!("myostim {}", env!("CARGO_PKG_VERSION")));
+        let writer = options
+            .create(Cursor::new(Vec::new()))
+            .map_err(mcap_error)?;
+        let mut metadata = BTreeMap::new();
+        metadata.insert("command".into(), command.into());
+        metadata.insert("time_base".into(), TIME_BASE.into());
+        metadata.insert("version".into(), env!("CARGO_PKG_VERSION").into());
+        Ok(Recorder {
+            writer,
+            channels: Vec::new(),
+            metadata,
+        })
+    }
+
+    /// Adds a `key=value` pair to the `myostim` metadata record.
+    pub fn set_metadata(&mut self, key: &str, value: &str) {
+        self.metadata.insert(key.into(), value.into());
+    }
+
+    /// Adds a channel on `topic` with `schema`; a topic can be added once.
+    pub fn add_channel(&mut self, topic: &str, schema: &Schema) -> Result<ChannelId> {
+        if self.channels.iter().any(|c| c.0 == topic) {
+            return Err(rec_error(format!("channel '{topic}' added twice")));
+        }
+        let data = serde_json::to_vec(&schema.to_json_schema())
+            .map_err(|e| rec_error(format!("schema of '{topic}': {e}")))?;
+        let sid = self
+            .writer
+            .add_schema(&schema.name, "jsonschema", &data)
+            .map_err(mcap_error)?;
+        let cid = self
+            .writer
+            .add_channel(sid, topic, "json", &BTreeMap::new())
+            .map_err(mcap_error)?;
+        self.channels.push((topic.into(), schema.clone(), 0));
+        debug_assert_eq!(usize::from(cid), self.channels.len());
+        Ok(ChannelId(cid))
+    }
+
+    /// Logs one message on a channel at `t_ns` (ns since the start). `values` are the
+    /// schema's fields in order; a value of the wrong type is an error naming the field.
+    pub fn log(&mut self, channel: ChannelId, t_ns: u64, values: &[Value]) -> Result<()> {
+        let idx = usize::from(channel.0)
+            .checked_sub(1)
+            .filter(|&i| i < self.channels.len())
+            .ok_or_else(|| rec_error(format!("no channel {}", channel.0)))?;
+        let (topic, schema, seq) = &mut self.channels[idx];
+        if values.len() != schema.fields.len() {
+            return Err(rec_error(format!(
+                "channel '{topic}': {} values for {} fields",
+                values.len(),
+                schema.fields.len()
+            )));
+        }
+        let mut obj = Map::new();
+        for (f, v) in schema.fields.iter().zip(values) {
+            let ok = match f.kind {
+                Kind::Number => v.is_number() || v.is_null(),
+                Kind::Integer => v.is_i64() || v.is_u64(),
+                Kind::OptionalInteger => v.is_i64() || v.is_u64() || v.is_null(),
+                Kind::Text => v.is_string(),
+            };
+            if !ok {
+                return Err(rec_error(format!(
+                    "channel '{topic}', field '{}': {v} is not of type {:?}",
+                    f.name, f.kind
+                )));
+            }
+            obj.insert(f.name.clone(), v.clone());
+        }
+        let data = serde_json::to_vec(&Value::Object(obj))
+            .map_err(|e| rec_error(format!("channel '{topic}': {e}")))?;
+        self.writer
+            .write_to_known_channel(
+                &MessageHeader {
+                    channel_id: channel.0,
+                    sequence: *seq,
+                    log_time: t_ns,
+                    publish_time: t_ns,
+                },
+                &data,
+            )
+            .map_err(mcap_error)?;
+        *seq = seq.wrapping_add(1);
+        Ok(())
+    }
+
+    /// Finishes the recording (summary, statistics, indexes) and returns its bytes.
+    pub fn finish_bytes(mut self) -> Result<Vec<u8>> {
+        self.writer
+            .write_metadata(&mcap::records::Metadata {
+                name: "myostim".into(),
+                metadata: self.metadata.clone(),
+            })
+            .map_err(mcap_error)?;
+        self.writer.finish().map_err(mcap_error)?;
+        Ok(self.writer.into_inner().into_inner())
+    }
+
+    /// Finishes the recording and writes it to `path` atomically.
+    pub fn finish(self, path: &Path) -> Result<()> {
+        let bytes = self.finish_bytes().map_err(|e| e.with_origin(path))?;
+        crate::io::write_atomic(path, |w| w.write_all(&bytes))
+    }
+}
+
+/// A number as JSON (`null` when not finite, which JSON cannot hold).
+pub fn number(x: f64) -> Value {
+    serde_json::Number::from_f64(x).map_or(Value::Null, Value::Number)
+}
+
+fn ns_of_s(t_s: f64) -> u64 {
+    // Simulation times are whole µs (the core's clock), so this is exact.
+    (t_s * 1e6).round().max(0.0) as u64 * 1000
+}
+
+/// Records a knee trajectory: `/knee/state` and `/muscle/<name>/state` for both
+/// muscles, one message per row.
+pub fn record_trajectory(rec: &mut Recorder, traj: &Trajectory) -> Result<()> {
+    let knee = rec.add_channel("/knee/state", &knee_state_schema())?;
+    let ms = muscle_state_schema(&KNEE_MUSCLE_FIELDS);
+    let muscles: [(&str, &MuscleSeries); 2] = [
+        ("quadriceps", &traj.quadriceps),
+        ("hamstrings", &traj.hamstrings),
+    ];
+    let mut ids = Vec::new();
+    for (name, _) in &muscles {
+        ids.push(rec.add_channel(&format!("/muscle/{name}/state"), &ms)?);
+    }
+    for i in 0..traj.t_s.len() {
+        let t = traj.t_s[i];
+        let ns = ns_of_s(t);
+        rec.log(
+            knee,
+            ns,
+            &[
+                number(t),
+                number(traj.knee_flexion_deg[i]),
+                number(traj.knee_velocity_deg_s[i]),
+            ],
+        )?;
+        for ((_, m), id) in muscles.iter().zip(&ids) {
+            rec.log(
+                *id,
+                ns,
+                &[
+                    number(t),
+                    number(m.force_n[i]),
+                    number(m.recruitment[i]),
+                    number(m.torque_n_m[i]),
+                    number(m.pi_c[i]),
+                    number(m.stiffness_n_per_m[i]),
+                    number(m.ce_strain[i]),
+                ],
+            )?;
+        }
+    }
+    Ok(())
+}
+
+/// Records pulses on `/stim/pulses`; `muscles` names the channels (index = channel).
+pub fn record_pulses(
+    rec: &mut Recorder,
+    pulses: &[BiphasicPulse],
+    muscles: &[String],
+) -> Result<()> {
+    let id = rec.add_channel("/stim/pulses", &pulse_schema())?;
+    for p in pulses {
+        let muscle = muscles
+            .get(usize::from(p.channel))
+            .cloned()
+            .unwrap_or_else(|| format!("channel{}", p.channel));
+        rec.log(
+            id,
+            p.t_us.saturating_mul(1000),
+            &[
+                p.t_us.into(),
+                p.channel.into(),
+                muscle.into(),
+                p.first.width_us.into(),
+                p.interphase_gap_us.into(),
+                number(f64::from(p.first.amplitude_ua) / 1000.0),
+                number(p.charge_pc() as f64 / 1000.0),
+            ],
+        )?;
+    }
+    Ok(())
+}
+
+/// Records supervisor events on `/safety/events`.
+pub fn record_events(rec: &mut Recorder, events: &[Event]) -> Result<()> {
+    let id = rec.add_channel("/safety/events", &event_schema())?;
+    for e in events {
+        rec.log(
+            id,
+            e.t_us.saturating_mul(1000),
+            &[
+                e.t_us.into(),
+                e.channel.map_or(Value::Null, Value::from),
+                e.reason.name().into(),
+                number(e.requested),
+                number(e.applied),
+                number(e.limit),
+                e.reason.unit().into(),
+            ],
+        )?;
+    }
+    Ok(())
+}
+
+/// The values of one field of a recorded channel, one per message.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Column {
+    /// Numbers and integers (`null` read as NaN).
+    Numbers(Vec<f64>),
+    /// Text.
+    Texts(Vec<String>),
+}
+
+impl Column {
+    /// The number of values.
+    pub fn len(&self) -> usize {
+        match self {
+            Column::Numbers(v) => v.len(),
+            Column::Texts(v) => v.len(),
+        }
+    }
+
+    /// Whether it has no values.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// One channel of a recording, as columns.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordedChannel {
+    /// The topic (`/knee/state`).
+    pub topic: String,
+    /// The schema's name, and its fields when it is a flat JSON Schema.
+    pub schema_name: String,
+    /// The schema's encoding (`jsonschema`).
+    pub schema_encoding: String,
+    /// The messages' encoding (`json`).
+    pub message_encoding: String,
+    /// Each message's log time (ns since the start).
+    pub log_time_ns: Vec<u64>,
+    /// Per field (in schema order; fields of messages not in the schema after them), its
+    /// values. Empty when the messages are not JSON objects.
+    pub fields: Vec<(String, Column)>,
+}
+
+/// A recording read back.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Recording {
+    /// The `myostim` metadata (command, time base, version), if present.
+    pub metadata: BTreeMap<String, String>,
+    /// The channels, by topic order of first appearance.
+    pub channels: Vec<RecordedChannel>,
+    /// The MCAP library that wrote the file.
+    pub library: String,
+}
+
+impl Recording {
+    /// Reads and checks an MCAP file (magic, records, CRCs, summary).
+    pub fn read(path: &Path) -> Result<Self> {
+        let bytes = std::fs::read(path).map_err(|error| Error::Io {
+            action: "cannot read",
+            path: path.to_path_buf(),
+            error,
+        })?;
+        Self::from_bytes(&bytes).map_err(|e| e.with_origin(path))
+    }
+
+    /// Reads a recording from its bytes.
+    pub fn from_bytes(bytes: &[u8]) -> Result<Self> {
+        let mut channels: Vec<RecordedChannel> = Vec::new();
+        let mut index: BTreeMap<u16, usize> = BTreeMap::new();
+        let mut metadata = BTreeMap::new();
+        let mut library = String::new();
+        let reader = mcap::read::LinearReader::new(bytes)
+            .map_err(|e| rec_error(format!("not an MCAP file: {e}")))?;
+        for record in reader {
+            let record = record.map_err(|e| rec_error(format!("malformed MCAP: {e}")))?;
+            match record {
+                mcap::records::Record::Header(h) => library = h.library,
+                mcap::records::Record::Metadata(m) if m.name == "myostim" => {
+                    metadata = m.metadata
+                }
+                _ => {}
+            }
+        }
+        for m in mcap::MessageStream::new(bytes)
+            .map_err(|e| rec_error(format!("not an MCAP file: {e}")))?
+        {
+            let m = m.map_err(|e| rec_error(format!("malformed MCAP: {e}")))?;
+            let i = *index.entry(m.channel.id).or_insert_with(|| {
+                let (schema_name, schema_encoding, fields) = match &m.channel.schema {
+                    Some(s) => {
+                        let fields = Schema::from_json_schema(&s.name, &s.data)
+                            .map(|sc| {
+                                sc.fields
+                                    .into_iter()
+                                    .map(|f| {
+                                        let col = match f.kind {
+                                            Kind::Text => Column::Texts(Vec::new()),
+                                            _ => Column::Numbers(Vec::new()),
+                                        };
+                                        (f.name, col)
+                                    })
+                                    .collect()
+                            })
+                            .unwrap_or_default();
+                        (s.name.clone(), s.encoding.clone(), fields)
+                    }
+                    None => (String::new(), String::new(), Vec::new()),
+                };
+                channels.push(RecordedChannel {
+                    topic: m.channel.topic.clone(),
+                    schema_name,
+                    schema_encoding,
+                    message_encoding: m.channel.message_encoding.clone(),
+                    log_time_ns: Vec::new(),
+                    fields,
+                });
+                channels.len() - 1
+            });
+            let ch = &mut channels[i];
+            let n = ch.log_time_ns.len();
+            ch.log_time_ns.push(m.log_time);
+            if ch.message_encoding != "json" {
+                continue;
+            }
+            let v: Value = serde_json::from_slice(&m.data).map_err(|e| {
+                rec_error(format!(
+                    "channel '{}', message {n}: not JSON: {e}",
+                    ch.topic
+                ))
+            })?;
+            let obj = v.as_object().ok_or_else(|| {
+                rec_error(format!(
+                    "channel '{}', message {n}: not a JSON object",
+                    ch.topic
+                ))
+            })?;
+            for (k, _) in obj {
+                if !ch.fields.iter().any(|(f, _)| f == k) {
+                    let col = if obj[k].is_string() {
+                        Column::Texts(vec![String::new(); n])
+                    } else {
+                        Column::Numbers(vec![f64::NAN; n])
+                    };
+                    ch.fields.push((k.clone(), col));
+                }
+            }
+            for (f, col) in &mut ch.fields {
+                let x = obj.get(f.as_str()).unwrap_or(&Value::Null);
+                match col {
+                    Column::Numbers(v) => v.push(x.as_f64().unwrap_or(f64::NAN)),
+                    Column::Texts(v) => v.push(match x {
+                        Value::String(s) => s.clone(),
+                        Value::Null => String::new(),
+                        other => other.to_string(),
+                    }),
+                }
+            }
+        }
+        Ok(Recording {
+            metadata,
+            channels,
+            library,
+        })
+    }
+
+    /// The channel on `topic`, if any.
+    pub fn channel(&self, topic: &str) -> Option<&RecordedChannel> {
+        self.channels.iter().find(|c| c.topic == topic)
+    }
+
+    /// A summary: per channel its topic, schema, message count and time span (s), as
+    /// JSON (`record info --json`).
+    pub fn summary_json(&self) -> Value {
+        let chans: Vec<Value> = self
+            .channels
+            .iter()
+            .map(|c| {
+                serde_json::json!({
+                    "topic": c.topic,
+                    "schema": c.schema_name,
+                    "schema_encoding": c.schema_encoding,
+                    "message_encoding": c.message_encoding,
+                    "messages": c.log_time_ns.len(),
+                    "start_s": c.log_time_ns.first().map(|t| *t as f64 * 1e-9),
+                    "end_s": c.log_time_ns.last().map(|t| *t as f64 * 1e-9),
+                    "fields": c.fields.iter().map(|(f, _)| f.clone()).collect::<Vec<_>>(),
+                })
+            })
+            .collect();
+        serde_json::json!({
+            "library": self.library,
+            "metadata": self.metadata,
+            "messages": self.channels.iter().map(|c| c.log_time_ns.len()).sum::<usize>(),
+            "channels": chans,
+        })
+    }
+}
+
+impl RecordedChannel {
+    /// The numeric field `name`, if any.
+    pub fn numbers(&self, name: &str) -> Option<&[f64]> {
+        self.fields.iter().find_map(|(f, c)| match c {
+            Column::Numbers(v) if f == name => Some(v.as_slice()),
+            _ => None,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn round_trip_in_memory() {
+        let mut r = Recorder::new("test").unwrap();
+        let s = muscle_state_schema(&[("force_N", "force (N)")]);
+        let a = r.add_channel("/muscle/soleus/state", &s).unwrap();
+        let e = r.add_channel("/safety/events", &event_schema()).unwrap();
+        for i in 0..5u64 {
+            r.log(a, i * 1_000_000, &[number(i as f64 * 1e-3), number(10.0 * i as f64)])
+                .unwrap();
+        }
+        r.log(
+            e,
+            7,
+            &[
+                7u64.into(),
+                Value::Null,
+                "watchdog".into(),
+                number(1.0),
+                number(0.0),
+                number(0.0),
+                "".into(),
+            ],
+        )
+        .unwrap();
+        assert!(r.log(a, 0, &[number(0.0)]).is_err());
+        assert!(r.log(a, 0, &["x".into(), number(0.0)]).is_err());
+        assert!(r.add_channel("/safety/events", &event_schema()).is_err());
+        let bytes = r.finish_bytes().unwrap();
+        let rec = Recording::from_bytes(&bytes).unwrap();
+        assert_eq!(rec.metadata["command"], "test");
+        assert_eq!(rec.metadata["time_base"], TIME_BASE);
+        let m = rec.channel("/muscle/soleus/state").unwrap();
+        assert_eq!(m.schema_name, "myostim.MuscleState");
+        assert_eq!(m.log_time_ns, vec![0, 1_000_000, 2_000_000, 3_000_000, 4_000_000]);
+        assert_eq!(m.numbers("force_N").unwrap(), &[0.0, 10.0, 20.0, 30.0, 40.0]);
+        let ev = rec.channel("/safety/events").unwrap();
+        assert!(ev.numbers("channel").unwrap()[0].is_nan());
+        assert!(Recording::from_bytes(&bytes[..bytes.len() - 3]).is_err());
+        assert!(Recording::from_bytes(b"not mcap").is_err());
+    }
+
+    #[test]
+    fn schema_round_trips_through_json_schema() {
+        for s in [
+            knee_state_schema(),
+            pulse_schema(),
+            event_schema(),
+            synthesis_iteration_schema(&[("tracking_deg2", "tracking error (deg²)")]),
+            coactuation_frame_schema(&["quadriceps", "hamstrings"]),
+        ] {
+            let text = serde_json::to_vec(&s.to_json_schema()).unwrap();
+            let back = Schema::from_json_schema(&s.name, &text).unwrap();
+            assert_eq!(back, s);
+        }
+    }
+}
