@@ -9,6 +9,7 @@
 //! * [`simulate`]: runs of the core's knee simulation, collected as a [`simulate::Trajectory`]
 //!   with unit-carrying column names, written as CSV or JSON.
 //! * [`opensim`]: OpenSim `.sto`/`.mot` tables, read and written in OpenSim's layout.
+//! * [`plot`]: pictures (PNG, SVG) of trajectories, patterns, pulse lists and tables.
 //! * [`record`]: MCAP recordings with JSON-schema channels, written and read back.
 //! * [`io`]: reading files with errors that name them, and atomic writes (a temporary
 //!   file renamed into place, so that a failed run never leaves a half-written output).
@@ -20,6 +21,7 @@ pub mod limits;
 pub mod model;
 pub mod opensim;
 pub mod pattern;
+pub mod plot;
 pub mod record;
 pub mod simulate;
 pub mod supervise;
