@@ -8,8 +8,9 @@ use clap::{Parser, Subcommand, ValueEnum};
 pub const EXIT_CODES: &str = "\
 Exit codes:
   0  success
-  1  the command failed (unreadable file, invalid model or pattern, failed simulation);
-     the message names the problem and where, and no output file is written
+  1  the command failed (unreadable file, invalid model, pattern, table or recording,
+     failed simulation); the message names the problem and where, and no output file
+     is written
   2  the command line itself is wrong";
 
 /// myostim: functional electrical stimulation toolkit — models, patterns, simulation.
@@ -38,6 +39,45 @@ pub enum Command {
     /// Stimulation limits: print the defaults as an editable file.
     #[command(subcommand)]
     Limits(LimitsCommand),
+    /// Recordings (MCAP files written by --record): summarise one.
+    #[command(subcommand)]
+    Record(RecordCommand),
+    /// Draw a trajectory, a pattern, a supervised pulse list or an OpenSim .sto/.mot
+    /// table as a PNG or SVG picture.
+    #[command(after_help = EXIT_CODES)]
+    Plot(PlotArgs),
+}
+
+/// `myostim record …`
+#[derive(Debug, Subcommand)]
+pub enum RecordCommand {
+    /// Summarise a recording: its channels, schemas, message counts and time spans.
+    #[command(after_help = EXIT_CODES)]
+    Info {
+        /// The MCAP file.
+        file: PathBuf,
+        /// Print the summary as JSON.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+/// `myostim plot …`
+#[derive(Debug, clap::Args)]
+pub struct PlotArgs {
+    /// What to draw: a trajectory (CSV or JSON from `simulate`; a
+    /// `reference_knee_flexion_deg` column is drawn dashed), a pattern (JSON), a pulse
+    /// list (CSV from `pattern supervise`) or an OpenSim .sto/.mot; told from the content.
+    pub input: PathBuf,
+    /// The picture: FILE.png or FILE.svg (written atomically).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// The title; default: the input's file name.
+    #[arg(long)]
+    pub title: Option<String>,
+    /// Print what was drawn as JSON.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `myostim model …`
@@ -68,6 +108,9 @@ pub enum Format {
     Csv,
     /// A JSON object of columns, summary and counters.
     Json,
+    /// An OpenSim motion (.mot/.sto): `time`, `knee_angle_r` (degrees, negative in
+    /// flexion as in OpenSim's gait models), then every column above.
+    Mot,
 }
 
 /// `myostim simulate …`
@@ -98,6 +141,9 @@ pub struct SimulateArgs {
     /// Initial knee flexion (degrees); default: the model's rest angle.
     #[arg(long)]
     pub initial_angle_deg: Option<f64>,
+    /// Also write the run as an MCAP recording (/knee/state, /muscle/<name>/state).
+    #[arg(long, value_name = "FILE.mcap")]
+    pub record: Option<PathBuf>,
     /// Print the run's summary as JSON on standard output.
     #[arg(long)]
     pub json: bool,
@@ -135,6 +181,9 @@ pub enum PatternCommand {
         /// The player's tick (µs).
         #[arg(long, default_value_t = 1000)]
         tick_us: u32,
+        /// Also write the run as an MCAP recording (/stim/pulses, /safety/events).
+        #[arg(long, value_name = "FILE.mcap")]
+        record: Option<PathBuf>,
         /// Print the run's summary as JSON on standard output.
         #[arg(long)]
         json: bool,

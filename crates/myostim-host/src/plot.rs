@@ -84,7 +84,8 @@ impl Series {
 pub struct Panel {
     /// The y axis' label, with its unit (`knee flexion (deg)`).
     pub y_label: String,
-    /// The series, drawn in order (colours from a fixed palette).
+    /// The series, drawn in order (colours from a fixed palette, one per label across
+    /// the figure).
     pub series: Vec<Series>,
 }
 
@@ -178,12 +179,21 @@ impl Figure {
         );
         let x_range = (x_range.0.max(self.min_x()), x_range.1);
         let areas = body.split_evenly((self.panels.len(), 1));
-        let mut colour = 0usize;
+        // One colour per label across the panels, so a muscle keeps its colour.
+        let mut labels: Vec<&str> = Vec::new();
+        for s in self.panels.iter().flat_map(|p| &p.series) {
+            if !labels.contains(&s.label.as_str()) {
+                labels.push(&s.label);
+            }
+        }
         for (area, panel) in areas.iter().zip(&self.panels) {
-            let y_range = padded(
+            let (lo, hi) = padded(
                 range(panel.series.iter().flat_map(|s| s.y.iter().copied()))
                     .unwrap_or((0.0, 1.0)),
             );
+            // Room above the data for the legend.
+            let rows = panel.series.len() as f64;
+            let y_range = (lo, hi + (hi - lo) * (0.1 + 0.12 * rows));
             let mut chart = ChartBuilder::on(area)
                 .margin_left(10)
                 .margin_right(25)
@@ -203,8 +213,8 @@ impl Figure {
                 .draw()
                 .map_err(e)?;
             for s in &panel.series {
-                let c = PALETTE[colour % PALETTE.len()];
-                colour += 1;
+                let k = labels.iter().position(|l| *l == s.label).unwrap_or(0);
+                let c = PALETTE[k % PALETTE.len()];
                 let pts: Vec<(f64, f64)> = s
                     .x
                     .iter()

@@ -731,8 +731,8 @@ impl Recording {
                     "schema_encoding": c.schema_encoding,
                     "message_encoding": c.message_encoding,
                     "messages": c.log_time_ns.len(),
-                    "start_s": c.log_time_ns.first().map(|t| *t as f64 * 1e-9),
-                    "end_s": c.log_time_ns.last().map(|t| *t as f64 * 1e-9),
+                    "start_s": c.log_time_ns.first().map(|t| *t as f64 / 1e9),
+                    "end_s": c.log_time_ns.last().map(|t| *t as f64 / 1e9),
                     "fields": c.fields.iter().map(|(f, _)| f.clone()).collect::<Vec<_>>(),
                 })
             })

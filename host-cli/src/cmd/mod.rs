@@ -3,6 +3,8 @@
 mod limits;
 mod model;
 mod pattern;
+mod plot;
+mod record;
 mod simulate;
 
 use crate::cli::{Cli, Command};
@@ -14,5 +16,7 @@ pub fn run(cli: &Cli) -> anyhow::Result<()> {
         Command::Simulate(args) => simulate::run(args, cli.quiet),
         Command::Pattern(p) => pattern::run(p, cli.quiet),
         Command::Limits(l) => limits::run(l),
+        Command::Record(r) => record::run(r, cli.quiet),
+        Command::Plot(args) => plot::run(args, cli.quiet),
     }
 }

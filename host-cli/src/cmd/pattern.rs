@@ -5,6 +5,7 @@ use std::path::Path;
 use anyhow::{Context, Result};
 use myostim_core::safety::Limits;
 use myostim_host::pattern::StimPattern;
+use myostim_host::record::{record_events, record_pulses, Recorder};
 use myostim_host::supervise;
 
 use crate::cli::PatternCommand;
@@ -41,12 +42,33 @@ pub fn run(cmd: &PatternCommand, quiet: bool) -> Result<()> {
             out,
             events,
             tick_us,
+            record,
             json,
         } => {
             let (p, embedded) = supervise::load_any(file)?;
             let l = limits_for(limits.as_deref(), embedded)?;
-            let r = supervise::supervise(&p, &l, *tick_us).map_err(|e| e.with_origin(file))?;
+            let progress = crate::progress::Progress::start("supervising", quiet);
+            let r = supervise::supervise(&p, &l, *tick_us).map_err(|e| e.with_origin(file));
+            progress.finish();
+            let r = r?;
+            // The recording is made in memory first, so that a failure leaves no file.
+            let recording = match record {
+                Some(path) => {
+                    let muscles: Vec<String> = p.channels.iter().map(|c| c.muscle.clone()).collect();
+                    let mut rec = Recorder::new("pattern supervise")?;
+                    rec.set_metadata("pattern", &file.display().to_string());
+                    rec.set_metadata("tick_us", &tick_us.to_string());
+                    record_pulses(&mut rec, &r.pulses, &muscles)
+                        .and_then(|()| record_events(&mut rec, &r.events))
+                        .map_err(|e| e.with_origin(path))?;
+                    Some((path, rec.finish_bytes().map_err(|e| e.with_origin(path))?))
+                }
+                None => None,
+            };
             myostim_host::io::write_atomic(out, |w| supervise::write_pulses_csv(&r.pulses, w))?;
+            if let Some((path, bytes)) = &recording {
+                myostim_host::io::write_atomic(path, |w| w.write_all(bytes))?;
+            }
             if let Some(ev) = events {
                 myostim_host::io::write_atomic(ev, |w| supervise::write_events_csv(&r.events, w))?;
             }
@@ -88,6 +110,9 @@ pub fn run(cmd: &PatternCommand, quiet: bool) -> Result<()> {
                 println!("wrote {}", out.display());
                 if let Some(ev) = events {
                     println!("wrote {}", ev.display());
+                }
+                if let Some((path, _)) = &recording {
+                    println!("wrote {}", path.display());
                 }
             }
             Ok(())

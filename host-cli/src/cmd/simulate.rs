@@ -2,6 +2,7 @@
 
 use anyhow::{Context, Result};
 use myostim_host::pattern::StimPattern;
+use myostim_host::record::{record_trajectory, Recorder};
 use myostim_host::simulate::{simulate_knee, SimOptions};
 
 use crate::cli::{Format, SimulateArgs};
@@ -14,8 +15,22 @@ pub fn run(args: &SimulateArgs, quiet: bool) -> Result<()> {
         output_every: args.output_every,
         initial_angle_deg: args.initial_angle_deg,
     };
+    let progress = crate::progress::Progress::start("simulating", quiet);
     let traj = simulate_knee(&model, &pattern, args.duration, &options)
-        .with_context(|| format!("pattern {}", args.pattern.display()))?;
+        .with_context(|| format!("pattern {}", args.pattern.display()));
+    progress.finish();
+    let traj = traj?;
+    // The recording is made in memory first, so that a failure leaves no file at all.
+    let recording = match &args.record {
+        Some(path) => {
+            let mut rec = Recorder::new("simulate")?;
+            rec.set_metadata("pattern", &args.pattern.display().to_string());
+            rec.set_metadata("model", &args.model);
+            record_trajectory(&mut rec, &traj).map_err(|e| e.with_origin(path))?;
+            Some((path, rec.finish_bytes().map_err(|e| e.with_origin(path))?))
+        }
+        None => None,
+    };
     match args.format {
         Format::Csv => myostim_host::io::write_atomic(&args.out, |w| traj.write_csv(w))?,
         Format::Json => {
@@ -25,6 +40,10 @@ pub fn run(args: &SimulateArgs, quiet: bool) -> Result<()> {
                 w.write_all(b"\n")
             })?
         }
+        Format::Mot => traj.to_opensim()?.save(&args.out)?,
+    }
+    if let Some((path, bytes)) = &recording {
+        myostim_host::io::write_atomic(path, |w| w.write_all(bytes))?;
     }
     let s = traj.summary();
     if args.json {
@@ -51,6 +70,9 @@ pub fn run(args: &SimulateArgs, quiet: bool) -> Result<()> {
             );
         }
         println!("wrote {}", args.out.display());
+        if let Some((path, _)) = &recording {
+            println!("wrote {}", path.display());
+        }
     }
     Ok(())
 }
