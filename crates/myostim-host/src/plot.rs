@@ -193,7 +193,7 @@ impl Figure {
             );
             // Room above the data for the legend.
             let rows = panel.series.len() as f64;
-            let y_range = (lo, hi + (hi - lo) * (0.1 + 0.12 * rows));
+            let y_range = (lo, hi + (hi - lo) * (0.15 + 0.12 * rows));
             let mut chart = ChartBuilder::on(area)
                 .margin_left(10)
                 .margin_right(25)

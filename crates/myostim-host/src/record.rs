@@ -619,6 +619,11 @@ impl Recording {
         let mut index: BTreeMap<u16, usize> = BTreeMap::new();
         let mut metadata = BTreeMap::new();
         let mut library = String::new();
+        if !bytes.starts_with(mcap::MAGIC) {
+            return Err(rec_error(
+                "not an MCAP file (it does not start with the MCAP magic bytes)".into(),
+            ));
+        }
         let reader = mcap::read::LinearReader::new(bytes)
             .map_err(|e| rec_error(format!("not an MCAP file: {e}")))?;
         for record in reader {

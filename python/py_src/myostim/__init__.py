@@ -4,6 +4,9 @@ The seated knee moved by electrically stimulated quadriceps and hamstrings
 (Benoussaad et al.; multi-scale Huxley-based muscle), stimulation patterns, and their
 simulation. Everything is computed by the Rust core; this package converts.
 
+Recordings (MCAP, written by the CLI's ``--record``) read back as numpy arrays with
+``read_recording``; ``myostim.plot`` draws results with matplotlib (optional).
+
 Units: time in s, angles in degrees in results (rad in model files), forces in N,
 torques in N·m, pulse width in µs, amplitude in mA, frequency in Hz.
 
@@ -38,6 +41,7 @@ from myostim._native import (
     SimulationError,
     __version__,
 )
+from myostim._record import read_recording, recording_info
 
 __all__ = [
     "PULSE_WIDTH_CEILING_US",
@@ -59,4 +63,6 @@ __all__ = [
     "PatternError",
     "SimulationError",
     "__version__",
+    "read_recording",
+    "recording_info",
 ]

@@ -103,3 +103,8 @@ class KneeModel:
         ``knee_velocity_deg_s``, and per muscle ``<m>_force_N``, ``<m>_recruitment``,
         ``<m>_torque_N_m``, ``<m>_pi_c``, ``<m>_stiffness_N_per_m``, ``<m>_ce_strain``."""
     def __eq__(self, other: object) -> bool: ...
+
+def _read_recording(
+    path: Union[str, PathLike[str]],
+) -> tuple[dict[str, dict[str, Union[npt.NDArray[np.float64], npt.NDArray[np.uint64], list[str]]]], str]:
+    """Per topic its fields (see ``myostim.read_recording``), and the summary as JSON."""

@@ -1,0 +1,256 @@
+"""Recordings: MCAP files written by the CLI, read with the independent `mcap` package
+and with `myostim.read_recording`; and the matplotlib helpers of `myostim.plot`."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+
+import myostim
+
+from conftest import EXAMPLE_RAMP, REPO
+
+GOLDEN = REPO / "tests" / "golden" / "supervise"
+
+
+@pytest.fixture(scope="session")
+def cli() -> Path:
+    """The `myostim` binary: $MYOSTIM_BIN, else built with cargo (a no-op when fresh)."""
+    env = os.environ.get("MYOSTIM_BIN")
+    if env:
+        return Path(env)
+    cargo = shutil.which("cargo") or str(Path.home() / ".cargo" / "bin" / "cargo")
+    subprocess.run(
+        [cargo, "build", "--release", "-q", "-p", "myostim-cli"], cwd=REPO, check=True
+    )
+    return REPO / "target" / "release" / "myostim"
+
+
+def run(cli: Path, *args: object) -> subprocess.CompletedProcess:
+    r = subprocess.run([str(cli), *map(str, args)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    return r
+
+
+def read_mcap(path: Path) -> tuple[dict, dict[str, list]]:
+    """With the `mcap` package: the summary and, per topic, (schema, channel, message,
+    decoded JSON) in file order."""
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        by_topic: dict[str, list] = {}
+        for schema, channel, message in reader.iter_messages():
+            by_topic.setdefault(channel.topic, []).append(
+                (schema, channel, message, json.loads(message.data))
+            )
+    return summary, by_topic
+
+
+@pytest.fixture(scope="session")
+def simulated(cli: Path, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    d = tmp_path_factory.mktemp("sim")
+    rec, out = d / "run.mcap", d / "run.csv"
+    run(cli, "simulate", "--pattern", EXAMPLE_RAMP, "--duration", 5, "--out", out, "--record", rec)
+    return rec, out
+
+
+@pytest.fixture(scope="session")
+def supervised(cli: Path, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, Path]:
+    d = tmp_path_factory.mktemp("sup")
+    rec, pulses, events = d / "sup.mcap", d / "pulses.csv", d / "events.csv"
+    run(
+        cli, "pattern", "supervise", GOLDEN / "clamped_triplets.json",
+        "--limits", GOLDEN / "clamped_triplets.limits.toml",
+        "--out", pulses, "--events", events, "--record", rec,
+    )
+    return rec, pulses, events
+
+
+def csv_columns(path: Path) -> dict[str, list[str]]:
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    return {name: [r[i] for r in rows[1:]] for i, name in enumerate(rows[0])}
+
+
+KNEE_TOPICS = ["/knee/state", "/muscle/quadriceps/state", "/muscle/hamstrings/state"]
+
+
+def test_simulate_recording_read_by_the_mcap_package(simulated: tuple[Path, Path]) -> None:
+    rec, _ = simulated
+    summary, by_topic = read_mcap(rec)
+    assert sorted(by_topic) == sorted(KNEE_TOPICS)
+    # 5 s at 1 ms: 5001 rows, one message per row and channel.
+    assert summary.statistics.message_count == 3 * 5001
+    counts = {summary.channels[c].topic: n for c, n in summary.statistics.channel_message_counts.items()}
+    assert counts == {t: 5001 for t in KNEE_TOPICS}
+    for topic, msgs in by_topic.items():
+        schema, channel, _, _ = msgs[0]
+        assert channel.message_encoding == "json"
+        assert schema.encoding == "jsonschema"
+        js = json.loads(schema.data)
+        assert js["type"] == "object" and js["additionalProperties"] is False
+        expected = "myostim.KneeState" if topic == "/knee/state" else "myostim.MuscleState"
+        assert schema.name == expected
+        for _, _, m, body in msgs:
+            assert set(body) == set(js["properties"]) == set(js["required"])
+            # Log times are ns since the start: t_s × 1e9 exactly (whole µs).
+            assert m.log_time == round(body["t_s"] * 1e6) * 1000
+            assert m.publish_time == m.log_time
+        assert [m.sequence for _, _, m, _ in msgs] == list(range(5001))
+    meta = {m.name: m.metadata for m in _metadata(rec)}
+    assert meta["myostim"]["command"] == "simulate"
+    assert meta["myostim"]["time_base"] == "nanoseconds since the start of the run"
+
+
+def _metadata(path: Path) -> list:
+    with open(path, "rb") as f:
+        return list(make_reader(f).iter_metadata())
+
+
+def test_read_recording_matches_the_csv_of_the_same_run(simulated: tuple[Path, Path]) -> None:
+    rec, out = simulated
+    channels = myostim.read_recording(rec)
+    assert sorted(channels) == sorted(KNEE_TOPICS)
+    cols = csv_columns(out)
+    knee = channels["/knee/state"]
+    # Both are shortest round-trip decimal forms of the same f64: equal exactly.
+    for field in ("t_s", "knee_flexion_deg", "knee_velocity_deg_s"):
+        np.testing.assert_array_equal(knee[field], np.array(cols[field], dtype=float))
+    for m in ("quadriceps", "hamstrings"):
+        ch = channels[f"/muscle/{m}/state"]
+        for field in ("force_N", "recruitment", "torque_N_m", "pi_c", "stiffness_N_per_m", "ce_strain"):
+            np.testing.assert_array_equal(ch[field], np.array(cols[f"{m}_{field}"], dtype=float))
+    assert knee["log_time_ns"].dtype == np.uint64
+    np.testing.assert_array_equal(knee["log_time_ns"], np.arange(5001, dtype=np.uint64) * 1_000_000)
+
+
+def test_read_recording_matches_the_mcap_package_and_python(
+    simulated: tuple[Path, Path], ramp_run: dict[str, np.ndarray]
+) -> None:
+    rec, _ = simulated
+    channels = myostim.read_recording(rec)
+    _, by_topic = read_mcap(rec)
+    for topic, msgs in by_topic.items():
+        for field in msgs[0][3]:
+            np.testing.assert_array_equal(channels[topic][field], [b[field] for *_, b in msgs])
+    # The same run in Python (same code, f64): identical.
+    np.testing.assert_array_equal(channels["/knee/state"]["knee_flexion_deg"], ramp_run["knee_flexion_deg"])
+    np.testing.assert_array_equal(
+        channels["/muscle/quadriceps/state"]["force_N"], ramp_run["quadriceps_force_N"]
+    )
+
+
+def test_supervise_recording_has_every_pulse_and_event(supervised: tuple[Path, Path, Path]) -> None:
+    rec, pulses_csv, events_csv = supervised
+    summary, by_topic = read_mcap(rec)
+    pulses, events = csv_columns(pulses_csv), csv_columns(events_csv)
+    assert sorted(by_topic) == ["/safety/events", "/stim/pulses"]
+    assert len(by_topic["/stim/pulses"]) == len(pulses["t_us"]) == 56
+    assert len(by_topic["/safety/events"]) == len(events["t_us"]) == 77
+    assert summary.statistics.message_count == 56 + 77
+    assert by_topic["/stim/pulses"][0][0].name == "myostim.StimPulse"
+    assert by_topic["/safety/events"][0][0].name == "myostim.SafetyEvent"
+    ch = myostim.read_recording(rec)
+    p = ch["/stim/pulses"]
+    np.testing.assert_array_equal(p["t_us"], np.array(pulses["t_us"], dtype=float))
+    np.testing.assert_array_equal(p["log_time_ns"], np.array(pulses["t_us"], dtype=np.uint64) * 1000)
+    np.testing.assert_array_equal(p["phase_width_us"], np.array(pulses["phase_width_us"], dtype=float))
+    np.testing.assert_allclose(p["amplitude_mA"], np.array(pulses["amplitude_mA"], dtype=float), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(p["charge_nC"], np.array(pulses["charge_nC"], dtype=float), rtol=0, atol=1e-9)
+    assert p["muscle"].dtype.kind == "U"
+    assert set(p["muscle"]) <= {"quadriceps", "hamstrings"}
+    e = ch["/safety/events"]
+    assert list(e["event"]) == events["event"]
+    chan = np.array([float(c) if c else np.nan for c in events["channel"]])
+    np.testing.assert_array_equal(e["channel"], chan)
+
+
+def test_recording_info(supervised: tuple[Path, Path, Path], cli: Path) -> None:
+    rec = supervised[0]
+    info = myostim.recording_info(rec)
+    assert info["messages"] == 133
+    assert [c["topic"] for c in info["channels"]] == ["/stim/pulses", "/safety/events"]
+    assert info["metadata"]["command"] == "pattern supervise"
+    assert json.loads(run(cli, "record", "info", rec, "--json").stdout) == info
+
+
+def test_read_recording_errors(tmp_path: Path, simulated: tuple[Path, Path]) -> None:
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(b"not an mcap file at all")
+    with pytest.raises(myostim.RecordingError, match=r"recording .*bad\.mcap: not an MCAP file"):
+        myostim.read_recording(bad)
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(simulated[0].read_bytes()[:-100])
+    with pytest.raises(myostim.RecordingError, match=r"cut\.mcap"):
+        myostim.read_recording(cut)
+    with pytest.raises(myostim.FileError, match=r"missing\.mcap"):
+        myostim.read_recording(tmp_path / "missing.mcap")
+
+
+# --------------------------------------------------------------------------------------
+# myostim.plot (matplotlib)
+# --------------------------------------------------------------------------------------
+
+
+@pytest.fixture
+def agg() -> object:
+    mpl = pytest.importorskip("matplotlib")
+    mpl.use("Agg")
+    import matplotlib.pyplot as plt
+
+    yield plt
+    plt.close("all")
+
+
+def _png_ok(path: Path) -> None:
+    data = path.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
+
+
+def test_plot_helpers_draw(agg: object, tmp_path: Path, ramp: myostim.Pattern,
+                           ramp_run: dict[str, np.ndarray], supervised: tuple[Path, Path, Path]) -> None:
+    import myostim.plot as mplot
+
+    ref = np.full_like(ramp_run["t_s"], 40.0)
+    fig = mplot.trajectory(ramp_run, reference=ref)
+    ax = fig.axes
+    assert len(ax) == 3
+    np.testing.assert_array_equal(ax[0].lines[0].get_ydata(), ramp_run["knee_flexion_deg"])
+    assert [l.get_label() for l in ax[0].lines] == ["knee flexion", "reference"]
+    assert sorted(l.get_label() for l in ax[1].lines) == ["hamstrings", "quadriceps"]
+    fig.savefig(tmp_path / "t.png")
+    _png_ok(tmp_path / "t.png")
+
+    fig = mplot.pattern(ramp)
+    (line,) = fig.axes[0].lines
+    assert line.get_ydata().max() == 420.0
+    fig.savefig(tmp_path / "p.png")
+    _png_ok(tmp_path / "p.png")
+
+    pulses = myostim.read_recording(supervised[0])["/stim/pulses"]
+    fig = mplot.pulses(pulses)
+    assert sum(len(l.get_xdata()) for l in fig.axes[0].lines) == 56
+    fig.savefig(tmp_path / "s.png")
+    _png_ok(tmp_path / "s.png")
+
+    knee = myostim.read_recording(supervised[0])["/safety/events"]
+    with pytest.raises(KeyError, match="no field 'nope'"):
+        mplot.recording(knee, ["nope"])
+
+
+def test_plot_without_matplotlib_says_so(monkeypatch: pytest.MonkeyPatch, ramp: myostim.Pattern) -> None:
+    import myostim.plot as mplot
+
+    monkeypatch.setitem(sys.modules, "matplotlib", None)
+    monkeypatch.setitem(sys.modules, "matplotlib.pyplot", None)
+    with pytest.raises(ImportError, match=r"myostim\.plot needs matplotlib.*pip install matplotlib"):
+        mplot.pattern(ramp)
