@@ -67,7 +67,11 @@ pub fn run(cmd: &PatternCommand, quiet: bool) -> Result<()> {
             };
             myostim_host::io::write_atomic(out, |w| supervise::write_pulses_csv(&r.pulses, w))?;
             if let Some((path, bytes)) = &recording {
-                myostim_host::io::write_atomic(path, |w| w.write_all(bytes))?;
+                if let Err(e) = myostim_host::io::write_atomic(path, |w| w.write_all(bytes)) {
+                    // A failed command leaves no output: take back the pulses just written.
+                    let _ = std::fs::remove_file(out);
+                    return Err(e.into());
+                }
             }
             if let Some(ev) = events {
                 myostim_host::io::write_atomic(ev, |w| supervise::write_events_csv(&r.events, w))?;

@@ -43,7 +43,11 @@ pub fn run(args: &SimulateArgs, quiet: bool) -> Result<()> {
         Format::Mot => traj.to_opensim()?.save(&args.out)?,
     }
     if let Some((path, bytes)) = &recording {
-        myostim_host::io::write_atomic(path, |w| w.write_all(bytes))?;
+        if let Err(e) = myostim_host::io::write_atomic(path, |w| w.write_all(bytes)) {
+            // A failed command leaves no output: take back the trajectory just written.
+            let _ = std::fs::remove_file(&args.out);
+            return Err(e.into());
+        }
     }
     let s = traj.summary();
     if args.json {
