@@ -2,6 +2,7 @@
 #
 #   make demo   release build; simulates the default knee under a 20 Hz quadriceps train
 #               ramping to 420 µs; prints the final angle; writes out/demo_trajectory.csv
+#               and its picture out/demo_trajectory.png
 #   make test   every test: formatting and lints, cargo test for the workspace, the core
 #               built (and linted) for the Cortex-M4F target, the Python wheel and pytest
 #
@@ -27,6 +28,7 @@ demo: setup-rust
 	./target/release/myostim simulate --model default \
 	    --pattern examples/patterns/quadriceps_ramp_20hz.json \
 	    --duration 5 --out out/demo_trajectory.csv
+	./target/release/myostim plot out/demo_trajectory.csv --out out/demo_trajectory.png --title "Default knee, 20 Hz quadriceps train ramping to 420 µs (make demo)"
 
 test: setup-rust lint rust-test thumb python-test
 	@echo "make test: all passed"

@@ -160,6 +160,9 @@ pub enum PatternCommand {
         /// Limits file (TOML); default: the built-in surface limits.
         #[arg(long)]
         limits: Option<PathBuf>,
+        /// Print the result as JSON on standard output.
+        #[arg(long)]
+        json: bool,
     },
     /// Run the core's scheduler and safety supervisor over a pattern and write every
     /// emitted pulse and every event.

@@ -60,7 +60,11 @@ fn run(args: &[&str]) -> Run {
 fn ok(args: &[&str]) -> Run {
     let r = run(args);
     assert_eq!(r.code, Some(0), "{args:?}: {}", r.stderr);
-    assert!(r.stderr.is_empty(), "{args:?} wrote to stderr: {}", r.stderr);
+    assert!(
+        r.stderr.is_empty(),
+        "{args:?} wrote to stderr: {}",
+        r.stderr
+    );
     r
 }
 
@@ -90,7 +94,14 @@ fn simulate(dir: &Scratch, extra: &[&str]) -> (PathBuf, PathBuf) {
     let (out, rec) = (dir.path("t.csv"), dir.path("t.mcap"));
     let pattern = repo(PATTERN);
     let mut args = vec![
-        "simulate", "--pattern", &pattern, "--duration", "5", "--out", s(&out), "--record",
+        "simulate",
+        "--pattern",
+        &pattern,
+        "--duration",
+        "5",
+        "--out",
+        s(&out),
+        "--record",
         s(&rec),
     ];
     args.extend_from_slice(extra);
@@ -109,18 +120,31 @@ fn simulate_records_knee_and_muscle_channels() {
     let topics: Vec<&str> = ch.iter().map(|c| c["topic"].as_str().unwrap()).collect();
     assert_eq!(
         topics,
-        ["/knee/state", "/muscle/quadriceps/state", "/muscle/hamstrings/state"]
+        [
+            "/knee/state",
+            "/muscle/quadriceps/state",
+            "/muscle/hamstrings/state"
+        ]
     );
     for c in ch {
         assert_eq!(c["messages"], 5001);
-        assert_eq!((c["start_s"].as_f64(), c["end_s"].as_f64()), (Some(0.0), Some(5.0)));
+        assert_eq!(
+            (c["start_s"].as_f64(), c["end_s"].as_f64()),
+            (Some(0.0), Some(5.0))
+        );
         assert_eq!(c["schema_encoding"], "jsonschema");
         assert_eq!(c["message_encoding"], "json");
     }
-    assert_eq!(ch[0]["fields"], serde_json::json!(["t_s", "knee_flexion_deg", "knee_velocity_deg_s"]));
+    assert_eq!(
+        ch[0]["fields"],
+        serde_json::json!(["t_s", "knee_flexion_deg", "knee_velocity_deg_s"])
+    );
     let text = ok(&["record", "info", s(&rec)]).stdout;
     assert!(text.contains("3 channels, 15003 messages"), "{text}");
-    assert!(text.contains("/muscle/quadriceps/state") && text.contains("myostim.MuscleState (jsonschema)"));
+    assert!(
+        text.contains("/muscle/quadriceps/state")
+            && text.contains("myostim.MuscleState (jsonschema)")
+    );
     assert!(text.contains("log times: nanoseconds since the start of the run"));
     // The bytes start with the MCAP magic and end with it (a finished file).
     let bytes = fs::read(&rec).unwrap();
@@ -133,9 +157,16 @@ fn supervise_records_pulses_and_events() {
     let rec = d.path("s.mcap");
     let g = repo("tests/golden/supervise");
     let r = ok(&[
-        "pattern", "supervise", &format!("{g}/clamped_triplets.json"), "--limits",
-        &format!("{g}/clamped_triplets.limits.toml"), "--out", s(&d.path("p.csv")),
-        "--record", s(&rec), "--json",
+        "pattern",
+        "supervise",
+        &format!("{g}/clamped_triplets.json"),
+        "--limits",
+        &format!("{g}/clamped_triplets.limits.toml"),
+        "--out",
+        s(&d.path("p.csv")),
+        "--record",
+        s(&rec),
+        "--json",
     ]);
     let summary = json(&r.stdout);
     let info = json(&ok(&["record", "info", s(&rec), "--json"]).stdout);
@@ -144,7 +175,10 @@ fn supervise_records_pulses_and_events() {
     assert_eq!(ch[0]["messages"], summary["pulses"]);
     assert_eq!(ch[1]["topic"], "/safety/events");
     assert_eq!(ch[1]["messages"], summary["events"]);
-    assert_eq!((summary["pulses"].as_u64(), summary["events"].as_u64()), (Some(56), Some(77)));
+    assert_eq!(
+        (summary["pulses"].as_u64(), summary["events"].as_u64()),
+        (Some(56), Some(77))
+    );
 }
 
 #[test]
@@ -152,8 +186,14 @@ fn record_info_rejects_what_is_not_a_recording() {
     let d = Scratch::new("bad");
     let bad = d.path("bad.mcap");
     fs::write(&bad, "hello").unwrap();
-    fails(&["record", "info", s(&bad)], &["recording", "bad.mcap", "not an MCAP file"]);
-    fails(&["record", "info", s(&d.path("none.mcap"))], &["cannot read", "none.mcap"]);
+    fails(
+        &["record", "info", s(&bad)],
+        &["recording", "bad.mcap", "not an MCAP file"],
+    );
+    fails(
+        &["record", "info", s(&d.path("none.mcap"))],
+        &["cannot read", "none.mcap"],
+    );
 }
 
 #[test]
@@ -162,8 +202,17 @@ fn failed_record_leaves_no_file() {
     let pattern = repo(PATTERN);
     let rec = d.path("missing-dir/t.mcap");
     fails(
-        &["simulate", "--pattern", &pattern, "--duration", "5", "--out", s(&d.path("t.csv")),
-          "--record", s(&rec)],
+        &[
+            "simulate",
+            "--pattern",
+            &pattern,
+            "--duration",
+            "5",
+            "--out",
+            s(&d.path("t.csv")),
+            "--record",
+            s(&rec),
+        ],
         &["cannot write", "t.mcap"],
     );
     assert!(d.entries().is_empty(), "{:?}", d.entries());
@@ -177,7 +226,10 @@ fn png_size(bytes: &[u8]) -> (u32, u32) {
 }
 
 fn check_svg(text: &str, needles: &[&str]) {
-    assert!(text.starts_with("<svg") && text.trim_end().ends_with("</svg>"), "not an SVG");
+    assert!(
+        text.starts_with("<svg") && text.trim_end().ends_with("</svg>"),
+        "not an SVG"
+    );
     assert!(text.matches("<polyline").count() + text.matches("<circle").count() >= 3);
     for n in needles {
         assert!(text.contains(n), "{n:?} not in the SVG");
@@ -191,18 +243,42 @@ fn plot_draws_every_input_kind_as_png_and_svg() {
     // A trajectory in JSON, with a reference column added.
     let tj = d.path("t.json");
     let pattern = repo(PATTERN);
-    ok(&["simulate", "--pattern", &pattern, "--duration", "5", "--out", s(&tj), "--format", "json", "-q"]);
+    ok(&[
+        "simulate",
+        "--pattern",
+        &pattern,
+        "--duration",
+        "5",
+        "--out",
+        s(&tj),
+        "--format",
+        "json",
+        "-q",
+    ]);
     let mut v = json(&fs::read_to_string(&tj).unwrap());
     let n = v["columns"]["t_s"].as_array().unwrap().len();
     v["columns"]["reference_knee_flexion_deg"] = serde_json::json!(vec![40.0; n]);
     fs::write(&tj, v.to_string()).unwrap();
     let pulses = d.path("p.csv");
     let g = repo("tests/golden/supervise");
-    ok(&["pattern", "supervise", &format!("{g}/clamped_triplets.json"), "--limits",
-         &format!("{g}/clamped_triplets.limits.toml"), "--out", s(&pulses), "-q"]);
+    ok(&[
+        "pattern",
+        "supervise",
+        &format!("{g}/clamped_triplets.json"),
+        "--limits",
+        &format!("{g}/clamped_triplets.limits.toml"),
+        "--out",
+        s(&pulses),
+        "-q",
+    ]);
     let sto = repo("crates/myostim-host/testdata/opensim/knee_swing_id.sto");
     let cases: [(&str, &str, usize, &[&str]); 5] = [
-        (s(&csv), "trajectory", 3, &["knee flexion (deg)", "quadriceps"]),
+        (
+            s(&csv),
+            "trajectory",
+            3,
+            &["knee flexion (deg)", "quadriceps"],
+        ),
         (s(&tj), "trajectory", 3, &["reference", "muscle force (N)"]),
         (&pattern, "pattern", 2, &["pulse width (µs)", "quadriceps"]),
         (s(&pulses), "pulses", 2, &["phase width (µs)", "channel 1"]),
@@ -216,7 +292,11 @@ fn plot_draws_every_input_kind_as_png_and_svg() {
         assert_eq!(j["kind"], *kind, "{input}");
         assert_eq!(j["panels"].as_array().unwrap().len(), *panels, "{input}");
         let bytes = fs::read(&png).unwrap();
-        assert_eq!(png_size(&bytes), (1000, 60 + 260 * *panels as u32), "{input}");
+        assert_eq!(
+            png_size(&bytes),
+            (1000, 60 + 260 * *panels as u32),
+            "{input}"
+        );
         assert!(bytes.len() > 20_000, "{input}: {} bytes", bytes.len());
         let r = ok(&["plot", input, "--out", s(&svg), "--title", "my title"]);
         assert!(r.stdout.contains(&format!("drew {kind}")), "{}", r.stdout);
@@ -230,17 +310,37 @@ fn plot_draws_every_input_kind_as_png_and_svg() {
 fn plot_errors_name_the_problem_and_leave_nothing() {
     let d = Scratch::new("plotbad");
     let pattern = repo(PATTERN);
-    fails(&["plot", &pattern, "--out", s(&d.path("x.jpg"))], &["x.jpg", ".png or .svg"]);
+    fails(
+        &["plot", &pattern, "--out", s(&d.path("x.jpg"))],
+        &["x.jpg", ".png or .svg"],
+    );
     let junk = d.path("junk.txt");
     fs::write(&junk, "a,b\n1,2\n").unwrap();
-    fails(&["plot", s(&junk), "--out", s(&d.path("x.png"))], &["junk.txt", "cannot tell what to plot"]);
+    fails(
+        &["plot", s(&junk), "--out", s(&d.path("x.png"))],
+        &["junk.txt", "cannot tell what to plot"],
+    );
     let bad = d.path("bad.csv");
     fs::write(&bad, "t_s,knee_flexion_deg\n0,1\n0.1,oops\n").unwrap();
-    fails(&["plot", s(&bad), "--out", s(&d.path("x.png"))], &["bad.csv", "line 3, column 2 ('knee_flexion_deg')", "\"oops\""]);
+    fails(
+        &["plot", s(&bad), "--out", s(&d.path("x.png"))],
+        &[
+            "bad.csv",
+            "line 3, column 2 ('knee_flexion_deg')",
+            "\"oops\"",
+        ],
+    );
     let nok = d.path("noknee.csv");
     fs::write(&nok, "t_s,x\n0,1\n").unwrap();
-    fails(&["plot", s(&nok), "--out", s(&d.path("x.svg"))], &["without a 'knee_flexion_deg' column"]);
-    let left: Vec<String> = d.entries().into_iter().filter(|e| e.starts_with('x') || e.starts_with('.')).collect();
+    fails(
+        &["plot", s(&nok), "--out", s(&d.path("x.svg"))],
+        &["without a 'knee_flexion_deg' column"],
+    );
+    let left: Vec<String> = d
+        .entries()
+        .into_iter()
+        .filter(|e| e.starts_with('x') || e.starts_with('.'))
+        .collect();
     assert!(left.is_empty(), "{left:?}");
 }
 
@@ -249,7 +349,18 @@ fn simulate_writes_an_opensim_motion() {
     let d = Scratch::new("mot");
     let mot = d.path("t.mot");
     let pattern = repo(PATTERN);
-    ok(&["simulate", "--pattern", &pattern, "--duration", "5", "--out", s(&mot), "--format", "mot", "-q"]);
+    ok(&[
+        "simulate",
+        "--pattern",
+        &pattern,
+        "--duration",
+        "5",
+        "--out",
+        s(&mot),
+        "--format",
+        "mot",
+        "-q",
+    ]);
     let text = fs::read_to_string(&mot).unwrap();
     assert!(text.starts_with("myostim knee simulation\nversion=1\nnRows=5001\nnColumns=16\ninDegrees=yes\nendheader\ntime\tknee_angle_r\tknee_flexion_deg\t"), "{}", &text[..200]);
     let t = myostim_host::opensim::StoTable::load(&mot).unwrap();
@@ -257,4 +368,13 @@ fn simulate_writes_an_opensim_motion() {
     let flex = t.column("knee_flexion_deg").unwrap();
     let angle = t.column("knee_angle_r").unwrap();
     assert!(flex.iter().zip(angle).all(|(f, a)| *a == -*f));
+}
+
+#[test]
+fn validate_json_summary() {
+    let pattern = repo(PATTERN);
+    let v = json(&ok(&["pattern", "validate", &pattern, "--json"]).stdout);
+    assert_eq!(v["valid"], true);
+    assert_eq!(v["channels"], serde_json::json!(["quadriceps"]));
+    assert_eq!(v["duration_s"], 5.0);
 }

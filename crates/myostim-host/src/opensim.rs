@@ -9,10 +9,12 @@
 //! nColumns=3
 //! inDegrees=no
 //! endheader
-//! time	knee_angle_r_moment	ankle_angle_r_moment
-//!       0.50000000	     -1.25000000	      0.25000000
+//! time→knee_angle_r_moment→ankle_angle_r_moment
+//!       0.50000000→     -1.25000000→      0.25000000
 //! ...
 //! ```
+//!
+//! (`→` stands for a tab.)
 //!
 //! Header lines up to `endheader` are the name (a line without `=`, first), `key=value`
 //! pairs and free description lines; then one line of tab-separated column labels
@@ -146,7 +148,8 @@ impl StoTable {
         }
         let t = self.time();
         for (i, w) in t.windows(2).enumerate() {
-            if !(w[1] > w[0]) {
+            // NaN fails too: `partial_cmp` is not `Greater`.
+            if w[1].partial_cmp(&w[0]) != Some(std::cmp::Ordering::Greater) {
                 return Err(err(format!(
                     "row {}: time {} s does not follow {} s (time must increase)",
                     i + 2,
@@ -366,7 +369,12 @@ impl crate::simulate::Trajectory {
             labels.push(name);
             columns.push(c.to_vec());
         }
-        StoTable::new(Some("myostim knee simulation".into()), true, labels, columns)
+        StoTable::new(
+            Some("myostim knee simulation".into()),
+            true,
+            labels,
+            columns,
+        )
     }
 }
 
@@ -419,7 +427,10 @@ mod tests {
             let acc = -(30.0f64.to_radians()) * w * w * (w * time).sin();
             let expected = (izz + m * r * r) * acc + m * g * r * theta.sin();
             if (0.05..=0.95).contains(&time) {
-                assert!((tau - expected).abs() < 0.01, "t = {time}: {tau} vs {expected}");
+                assert!(
+                    (tau - expected).abs() < 0.01,
+                    "t = {time}: {tau} vs {expected}"
+                );
             }
             if (time - 0.25).abs() < 1e-12 {
                 assert!((tau - expected).abs() < 1e-3, "{tau} vs {expected}");
@@ -479,7 +490,10 @@ mod tests {
         );
         let bad = SAMPLE.replace("nRows=3", "nRows=4");
         let e = StoTable::parse(&bad, None).unwrap_err().to_string();
-        assert!(e.contains("line 3: nRows=4, but the file has 3 rows"), "{e}");
+        assert!(
+            e.contains("line 3: nRows=4, but the file has 3 rows"),
+            "{e}"
+        );
         let e = StoTable::parse("time\t a\n0\t1\n", None)
             .unwrap_err()
             .to_string();

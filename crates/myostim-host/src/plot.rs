@@ -188,8 +188,7 @@ impl Figure {
         }
         for (area, panel) in areas.iter().zip(&self.panels) {
             let (lo, hi) = padded(
-                range(panel.series.iter().flat_map(|s| s.y.iter().copied()))
-                    .unwrap_or((0.0, 1.0)),
+                range(panel.series.iter().flat_map(|s| s.y.iter().copied())).unwrap_or((0.0, 1.0)),
             );
             // Room above the data for the legend.
             let rows = panel.series.len() as f64;
@@ -215,18 +214,15 @@ impl Figure {
             for s in &panel.series {
                 let k = labels.iter().position(|l| *l == s.label).unwrap_or(0);
                 let c = PALETTE[k % PALETTE.len()];
-                let pts: Vec<(f64, f64)> = s
-                    .x
-                    .iter()
-                    .zip(&s.y)
-                    .filter(|(x, y)| x.is_finite() && y.is_finite())
-                    .map(|(x, y)| (*x, *y))
-                    .collect();
+                let pts: Vec<(f64, f64)> =
+                    s.x.iter()
+                        .zip(&s.y)
+                        .filter(|(x, y)| x.is_finite() && y.is_finite())
+                        .map(|(x, y)| (*x, *y))
+                        .collect();
                 let stroke = c.stroke_width(2);
                 let anno = match s.style {
-                    Style::Line => chart
-                        .draw_series(LineSeries::new(pts, stroke))
-                        .map_err(e)?,
+                    Style::Line => chart.draw_series(LineSeries::new(pts, stroke)).map_err(e)?,
                     Style::Dashed => chart
                         .draw_series(DashedLineSeries::new(pts, 8, 6, stroke))
                         .map_err(e)?,
@@ -414,11 +410,10 @@ impl PlotInput {
         let origin = Some(path.display().to_string());
         let first = text.lines().next().unwrap_or("").trim();
         if text.trim_start().starts_with('{') {
-            let v: serde_json::Value =
-                serde_json::from_str(&text).map_err(|e| Error::Table {
-                    origin: origin.clone(),
-                    message: format!("not valid JSON: {e}"),
-                })?;
+            let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| Error::Table {
+                origin: origin.clone(),
+                message: format!("not valid JSON: {e}"),
+            })?;
             if v.get("format").and_then(|f| f.as_str()) == Some(crate::pattern::FORMAT) {
                 return StimPattern::from_json(&text)
                     .map(PlotInput::Pattern)
@@ -507,7 +502,12 @@ pub fn trajectory_figure(c: &Columns, title: &str) -> Figure {
         Style::Line,
     )];
     if let Some(r) = c.get(REFERENCE_COLUMN) {
-        angle.push(Series::new("reference", t.clone(), r.to_vec(), Style::Dashed));
+        angle.push(Series::new(
+            "reference",
+            t.clone(),
+            r.to_vec(),
+            Style::Dashed,
+        ));
     }
     let pick = |suffix: &str| -> Vec<Series> {
         c.0.iter()
@@ -585,7 +585,9 @@ pub fn pulses_figure(c: &Columns, title: &str) -> Figure {
         let ts: Vec<f64> = idx.iter().map(|&i| t[i] * 1e-6).collect();
         let col = |name: &str| -> Vec<f64> {
             let v = c.get(name).unwrap_or(&[]);
-            idx.iter().map(|&i| v.get(i).copied().unwrap_or(f64::NAN)).collect()
+            idx.iter()
+                .map(|&i| v.get(i).copied().unwrap_or(f64::NAN))
+                .collect()
         };
         width.push(Series::new(
             format!("channel {k}"),

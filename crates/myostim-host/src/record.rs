@@ -220,11 +220,7 @@ pub fn pulse_schema() -> Schema {
             ),
             Field::new("channel", Kind::Integer, "output channel (0-based)"),
             Field::new("muscle", Kind::Text, "the stimulated muscle"),
-            Field::new(
-                "phase_width_us",
-                Kind::Integer,
-                "width of each phase (µs)",
-            ),
+            Field::new("phase_width_us", Kind::Integer, "width of each phase (µs)"),
             Field::new(
                 "interphase_gap_us",
                 Kind::Integer,
@@ -254,7 +250,10 @@ pub fn event_schema() -> Schema {
                 "the requested value (in unit; null where it was not a number)",
             ),
             num("applied", "the applied value (in unit; 0 for a refusal)"),
-            num("limit", "the limit involved (in unit, nC for a charge limit; 0 if none)"),
+            num(
+                "limit",
+                "the limit involved (in unit, nC for a charge limit; 0 if none)",
+            ),
             Field::new("unit", Kind::Text, "unit of requested, applied and limit"),
         ],
     }
@@ -281,7 +280,10 @@ pub fn coactuation_frame_schema(muscles: &[&str]) -> Schema {
     let mut f = vec![
         num("t_s", "time since the start (s)"),
         num("joint_torque_N_m", "joint torque required (N·m)"),
-        num("orthosis_torque_N_m", "torque delivered by the orthosis (N·m)"),
+        num(
+            "orthosis_torque_N_m",
+            "torque delivered by the orthosis (N·m)",
+        ),
     ];
     for m in muscles {
         f.push(num(
@@ -630,9 +632,7 @@ impl Recording {
             let record = record.map_err(|e| rec_error(format!("malformed MCAP: {e}")))?;
             match record {
                 mcap::records::Record::Header(h) => library = h.library,
-                mcap::records::Record::Metadata(m) if m.name == "myostim" => {
-                    metadata = m.metadata
-                }
+                mcap::records::Record::Metadata(m) if m.name == "myostim" => metadata = m.metadata,
                 _ => {}
             }
         }
@@ -772,8 +772,12 @@ mod tests {
         let a = r.add_channel("/muscle/soleus/state", &s).unwrap();
         let e = r.add_channel("/safety/events", &event_schema()).unwrap();
         for i in 0..5u64 {
-            r.log(a, i * 1_000_000, &[number(i as f64 * 1e-3), number(10.0 * i as f64)])
-                .unwrap();
+            r.log(
+                a,
+                i * 1_000_000,
+                &[number(i as f64 * 1e-3), number(10.0 * i as f64)],
+            )
+            .unwrap();
         }
         r.log(
             e,
@@ -798,8 +802,14 @@ mod tests {
         assert_eq!(rec.metadata["time_base"], TIME_BASE);
         let m = rec.channel("/muscle/soleus/state").unwrap();
         assert_eq!(m.schema_name, "myostim.MuscleState");
-        assert_eq!(m.log_time_ns, vec![0, 1_000_000, 2_000_000, 3_000_000, 4_000_000]);
-        assert_eq!(m.numbers("force_N").unwrap(), &[0.0, 10.0, 20.0, 30.0, 40.0]);
+        assert_eq!(
+            m.log_time_ns,
+            vec![0, 1_000_000, 2_000_000, 3_000_000, 4_000_000]
+        );
+        assert_eq!(
+            m.numbers("force_N").unwrap(),
+            &[0.0, 10.0, 20.0, 30.0, 40.0]
+        );
         let ev = rec.channel("/safety/events").unwrap();
         assert!(ev.numbers("channel").unwrap()[0].is_nan());
         assert!(Recording::from_bytes(&bytes[..bytes.len() - 3]).is_err());

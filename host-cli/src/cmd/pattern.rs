@@ -22,11 +22,22 @@ fn limits_for(file: Option<&Path>, embedded: Option<Limits>) -> Result<Limits> {
 
 pub fn run(cmd: &PatternCommand, quiet: bool) -> Result<()> {
     match cmd {
-        PatternCommand::Validate { file, limits } => {
+        PatternCommand::Validate { file, limits, json } => {
             let (p, embedded) = supervise::load_any(file)?;
             let l = limits_for(limits.as_deref(), embedded)?;
             supervise::validate(&p, &l).map_err(|e| e.with_origin(file))?;
-            if !quiet {
+            if *json {
+                let v = serde_json::json!({
+                    "file": file.display().to_string(),
+                    "valid": true,
+                    "channels": p.channels.iter().map(|c| c.muscle.clone()).collect::<Vec<_>>(),
+                    "duration_s": p.duration_s(),
+                });
+                println!(
+                    "{}",
+                    serde_json::to_string(&v).context("cannot format the summary")?
+                );
+            } else if !quiet {
                 println!(
                     "{}: valid ({} channels, {} s) within the limits",
                     file.display(),
@@ -54,7 +65,8 @@ pub fn run(cmd: &PatternCommand, quiet: bool) -> Result<()> {
             // The recording is made in memory first, so that a failure leaves no file.
             let recording = match record {
                 Some(path) => {
-                    let muscles: Vec<String> = p.channels.iter().map(|c| c.muscle.clone()).collect();
+                    let muscles: Vec<String> =
+                        p.channels.iter().map(|c| c.muscle.clone()).collect();
                     let mut rec = Recorder::new("pattern supervise")?;
                     rec.set_metadata("pattern", &file.display().to_string());
                     rec.set_metadata("tick_us", &tick_us.to_string());
