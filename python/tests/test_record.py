@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from mcap.reader import make_reader
+from mcap.reader import NonSeekingReader, make_reader
 
 import myostim
 
@@ -45,13 +45,21 @@ def read_mcap(path: Path) -> tuple[dict, dict[str, list]]:
     """With the `mcap` package: the summary and, per topic, (schema, channel, message,
     decoded JSON) in file order."""
     with open(path, "rb") as f:
-        reader = make_reader(f)
+        reader = make_reader(f, validate_crcs=True)
         summary = reader.get_summary()
         by_topic: dict[str, list] = {}
         for schema, channel, message in reader.iter_messages():
             by_topic.setdefault(channel.topic, []).append(
                 (schema, channel, message, json.loads(message.data))
             )
+    # Read again front to back without the index (as a stream reader does): the same.
+    with open(path, "rb") as f:
+        linear = [
+            (c.topic, m.log_time, m.data)
+            for _, c, m in NonSeekingReader(f, validate_crcs=True).iter_messages()
+        ]
+    indexed = [(c.topic, m.log_time, m.data) for msgs in by_topic.values() for _, c, m, _ in msgs]
+    assert sorted(linear) == sorted(indexed)
     return summary, by_topic
 
 

@@ -6,6 +6,7 @@ use myostim_host::plot::PlotInput;
 use crate::cli::PlotArgs;
 
 pub fn run(args: &PlotArgs, quiet: bool) -> Result<()> {
+    let progress = crate::progress::Progress::start("drawing", quiet);
     let input = PlotInput::load(&args.input)?;
     let title = args.title.clone().unwrap_or_else(|| {
         args.input
@@ -14,7 +15,9 @@ pub fn run(args: &PlotArgs, quiet: bool) -> Result<()> {
             .unwrap_or_default()
     });
     let figure = input.figure(&title);
-    figure.save(&args.out)?;
+    let saved = figure.save(&args.out);
+    progress.finish();
+    saved?;
     if args.json {
         let v = serde_json::json!({
             "input": args.input.display().to_string(),

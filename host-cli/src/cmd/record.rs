@@ -8,7 +8,10 @@ use crate::cli::RecordCommand;
 pub fn run(cmd: &RecordCommand, quiet: bool) -> Result<()> {
     match cmd {
         RecordCommand::Info { file, json } => {
-            let rec = Recording::read(file)?;
+            let progress = crate::progress::Progress::start("reading", quiet);
+            let rec = Recording::read(file);
+            progress.finish();
+            let rec = rec?;
             if *json {
                 println!(
                     "{}",
