@@ -5,6 +5,7 @@
 mod errors;
 mod identify;
 mod muscle;
+mod record;
 mod safety;
 
 use errors::{to_py, PatternError};
@@ -352,6 +353,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     safety::register(m)?;
     muscle::register(m)?;
     identify::register(m)?;
+    record::register(m)?;
     m.add(
         "PULSE_WIDTH_CEILING_US",
         myostim_core::units::PULSE_WIDTH_CEILING_US,

@@ -10,6 +10,9 @@
 //!   with unit-carrying column names, written as CSV or JSON.
 //! * [`identify`]: subject-specific identification of the knee model from a protocol
 //!   folder (paper 1 §2.3.3), and the simulation of a whole protocol from a known model.
+//! * [`opensim`]: OpenSim `.sto`/`.mot` tables, read and written in OpenSim's layout.
+//! * [`plot`]: pictures (PNG, SVG) of trajectories, patterns, pulse lists and tables.
+//! * [`record`]: MCAP recordings with JSON-schema channels, written and read back.
 //! * [`io`]: reading files with errors that name them, and atomic writes (a temporary
 //!   file renamed into place, so that a failed run never leaves a half-written output).
 //! * [`muscle`]: Thelen 2003 and Ding-family runs over whole histories; [`invert`]:
@@ -25,7 +28,10 @@ pub mod io;
 pub mod limits;
 pub mod model;
 pub mod muscle;
+pub mod opensim;
 pub mod pattern;
+pub mod plot;
+pub mod record;
 pub mod simulate;
 pub mod supervise;
 

@@ -6,6 +6,8 @@ mod limits;
 mod model;
 mod muscle;
 mod pattern;
+mod plot;
+mod record;
 mod simulate;
 
 use crate::cli::{Cli, Command};
@@ -20,5 +22,7 @@ pub fn run(cli: &Cli) -> anyhow::Result<()> {
         Command::Muscle(m) => muscle::run(m, cli.quiet),
         Command::Invert(args) => invert::run(args, cli.quiet),
         Command::Identify(i) => identify::run(i, cli.quiet),
+        Command::Record(r) => record::run(r, cli.quiet),
+        Command::Plot(args) => plot::run(args, cli.quiet),
     }
 }

@@ -4,6 +4,9 @@ The seated knee moved by electrically stimulated quadriceps and hamstrings
 (Benoussaad et al.; multi-scale Huxley-based muscle), stimulation patterns, and their
 simulation. Everything is computed by the Rust core; this package converts.
 
+Recordings (MCAP, written by the CLI's ``--record``) read back as numpy arrays with
+``read_recording``; ``myostim.plot`` draws results with matplotlib (optional).
+
 Units: time in s, angles in degrees in results (rad in model files), forces in N,
 torques in N·m, pulse width in µs, amplitude in mA, frequency in Hz; supervised pulses
 and events in µs, mA and nC (the unit is in every column name).
@@ -58,6 +61,7 @@ from myostim._native import (
     fit_activation_scaling,
     simulate_protocol,
 )
+from myostim._record import read_recording, recording_info
 
 
 def identify(
@@ -111,4 +115,6 @@ __all__ = [
     "fit_activation_scaling",
     "identify",
     "simulate_protocol",
+    "read_recording",
+    "recording_info",
 ]

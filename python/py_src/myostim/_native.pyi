@@ -311,3 +311,7 @@ def simulate_protocol(
     simulated from ``model``; ``noise`` levels (standard deviations) are ``angle_deg``,
     ``torque_N_m``, ``plateau_torque_N_m``, ``length_m``; the repeat trial uses
     ``later_fcm_factor`` × Fcm."""
+def _read_recording(
+    path: Union[str, PathLike[str]],
+) -> tuple[dict[str, dict[str, Union[npt.NDArray[np.float64], npt.NDArray[np.uint64], list[str]]]], str]:
+    """Per topic its fields (see ``myostim.read_recording``), and the summary as JSON."""
