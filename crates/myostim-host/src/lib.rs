@@ -8,6 +8,8 @@
 //!   conversion to the core's borrowed [`myostim_core::pattern::Pattern`].
 //! * [`simulate`]: runs of the core's knee simulation, collected as a [`simulate::Trajectory`]
 //!   with unit-carrying column names, written as CSV or JSON.
+//! * [`synthesis`]: optimal stimulation-pattern synthesis (paper 1's strategies) on
+//!   Clarabel, with exact derivatives of the simulation through dual numbers.
 //! * [`io`]: reading files with errors that name them, and atomic writes (a temporary
 //!   file renamed into place, so that a failed run never leaves a half-written output).
 #![deny(missing_docs)]
@@ -19,5 +21,6 @@ pub mod model;
 pub mod pattern;
 pub mod simulate;
 pub mod supervise;
+pub mod synthesis;
 
 pub use error::{Error, Result};

@@ -1,0 +1,233 @@
+//! Forward-mode dual numbers implementing the core's [`Real`] trait, so that the core's
+//! fixed-step knee simulation differentiates itself exactly (no finite differences).
+//!
+//! A [`Dual<K>`] carries a value and `K` partial derivatives. Every arithmetic
+//! operation and every function of [`Real`] applies the chain rule, so running
+//! [`myostim_core::knee::simulate`] in `Dual<K>` with `K` seeded inputs gives the exact
+//! derivatives of the discrete simulation (RK4 steps, pulse splits and all) with respect
+//! to those inputs. Comparisons look at the value only: a branch of the model (the sign
+//! of the CE strain-rate numerator, the slack reset, the `max` in the torque) takes the
+//! same path as the `f64` run and differentiates the branch it took.
+//!
+//! `|x|` at exactly 0 and the kinks of `max`/`min` get the derivative of the branch the
+//! code takes (a subgradient); the simulation only meets them on sets of measure zero.
+
+use core::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
+
+use myostim_core::Real;
+
+/// A value and `K` partial derivatives.
+#[derive(Clone, Copy, Debug)]
+pub struct Dual<const K: usize> {
+    /// The value.
+    pub v: f64,
+    /// The partial derivatives with respect to the `K` seeded inputs.
+    pub d: [f64; K],
+}
+
+impl<const K: usize> Dual<K> {
+    /// A constant (all derivatives 0).
+    #[inline]
+    pub fn constant(v: f64) -> Self {
+        Dual { v, d: [0.0; K] }
+    }
+
+    /// An input: value `v`, derivative 1 with respect to input `i` (`i < K`; an `i` out
+    /// of range gives a constant).
+    #[inline]
+    pub fn variable(v: f64, i: usize) -> Self {
+        let mut d = [0.0; K];
+        if let Some(x) = d.get_mut(i) {
+            *x = 1.0;
+        }
+        Dual { v, d }
+    }
+
+    /// `f(v)` with derivative `df = f'(v)`.
+    #[inline]
+    fn chain(self, f: f64, df: f64) -> Self {
+        let mut d = self.d;
+        for x in &mut d {
+            *x *= df;
+        }
+        Dual { v: f, d }
+    }
+}
+
+impl<const K: usize> PartialEq for Dual<K> {
+    #[inline]
+    fn eq(&self, other: &Self) -> bool {
+        self.v == other.v
+    }
+}
+
+impl<const K: usize> PartialOrd for Dual<K> {
+    #[inline]
+    fn partial_cmp(&self, other: &Self) -> Option<core::cmp::Ordering> {
+        self.v.partial_cmp(&other.v)
+    }
+}
+
+impl<const K: usize> Add for Dual<K> {
+    type Output = Self;
+    #[inline]
+    fn add(mut self, o: Self) -> Self {
+        self.v += o.v;
+        for (a, b) in self.d.iter_mut().zip(o.d) {
+            *a += b;
+        }
+        self
+    }
+}
+
+impl<const K: usize> Sub for Dual<K> {
+    type Output = Self;
+    #[inline]
+    fn sub(mut self, o: Self) -> Self {
+        self.v -= o.v;
+        for (a, b) in self.d.iter_mut().zip(o.d) {
+            *a -= b;
+        }
+        self
+    }
+}
+
+impl<const K: usize> Mul for Dual<K> {
+    type Output = Self;
+    #[inline]
+    fn mul(self, o: Self) -> Self {
+        let mut d = [0.0; K];
+        for ((r, a), b) in d.iter_mut().zip(self.d).zip(o.d) {
+            *r = a * o.v + self.v * b;
+        }
+        Dual { v: self.v * o.v, d }
+    }
+}
+
+impl<const K: usize> Div for Dual<K> {
+    type Output = Self;
+    #[inline]
+    fn div(self, o: Self) -> Self {
+        // The value as f64 computes it, so that a dual run's values are the f64 run's.
+        let v = self.v / o.v;
+        let inv = 1.0 / o.v;
+        let mut d = [0.0; K];
+        for ((r, a), b) in d.iter_mut().zip(self.d).zip(o.d) {
+            *r = (a - v * b) * inv;
+        }
+        Dual { v, d }
+    }
+}
+
+impl<const K: usize> Neg for Dual<K> {
+    type Output = Self;
+    #[inline]
+    fn neg(self) -> Self {
+        self.chain(-self.v, -1.0)
+    }
+}
+
+impl<const K: usize> AddAssign for Dual<K> {
+    #[inline]
+    fn add_assign(&mut self, o: Self) {
+        *self = *self + o;
+    }
+}
+
+impl<const K: usize> SubAssign for Dual<K> {
+    #[inline]
+    fn sub_assign(&mut self, o: Self) {
+        *self = *self - o;
+    }
+}
+
+impl<const K: usize> MulAssign for Dual<K> {
+    #[inline]
+    fn mul_assign(&mut self, o: Self) {
+        *self = *self * o;
+    }
+}
+
+impl<const K: usize> Real for Dual<K> {
+    #[inline]
+    fn from_f64(x: f64) -> Self {
+        Dual::constant(x)
+    }
+    #[inline]
+    fn to_f64(self) -> f64 {
+        self.v
+    }
+    #[inline]
+    fn exp(self) -> Self {
+        let e = libm::exp(self.v);
+        self.chain(e, e)
+    }
+    #[inline]
+    fn sin(self) -> Self {
+        self.chain(libm::sin(self.v), libm::cos(self.v))
+    }
+    #[inline]
+    fn cos(self) -> Self {
+        self.chain(libm::cos(self.v), -libm::sin(self.v))
+    }
+    #[inline]
+    fn abs(self) -> Self {
+        if self.v < 0.0 {
+            -self
+        } else {
+            self
+        }
+    }
+    #[inline]
+    fn sqrt(self) -> Self {
+        let s = libm::sqrt(self.v);
+        // d√x = 1/(2√x); at 0 the derivative is infinite, reported as such.
+        self.chain(s, 0.5 / s)
+    }
+    #[inline]
+    fn is_finite(self) -> bool {
+        self.v.is_finite() && self.d.iter().all(|x| x.is_finite())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    type D = Dual<2>;
+
+    fn fd(f: impl Fn(f64) -> f64, x: f64) -> f64 {
+        let h = 1e-6 * x.abs().max(1.0);
+        (f(x + h) - f(x - h)) / (2.0 * h)
+    }
+
+    #[test]
+    fn derivatives_of_every_operation_match_central_differences() {
+        // f(x, y) built from every operation of the trait; ∂f/∂x against a central
+        // difference, tolerance 1e-7 relative.
+        fn f<T: Real>(x: T, y: T) -> T {
+            let mut a = (x * y).exp() / (x + T::from_f64(3.0)) - y.sin() * x.cos();
+            a += x.abs().sqrt() * -y;
+            a -= (x - y).abs();
+            a *= T::from_f64(1.5);
+            a
+        }
+        for &(x, y) in &[(0.3, -0.7), (1.2, 0.4), (-0.5, 2.0)] {
+            let r = f(D::variable(x, 0), D::variable(y, 1));
+            assert!((r.v - f(x, y)).abs() < 1e-14);
+            let dx = fd(|x| f(x, y), x);
+            let dy = fd(|y| f(x, y), y);
+            assert!((r.d[0] - dx).abs() < 1e-7 * dx.abs().max(1.0), "{} {dx}", r.d[0]);
+            assert!((r.d[1] - dy).abs() < 1e-7 * dy.abs().max(1.0), "{} {dy}", r.d[1]);
+        }
+    }
+
+    #[test]
+    fn comparisons_use_the_value() {
+        let a = D::variable(1.0, 0);
+        let b = D::constant(1.0);
+        assert!(a == b);
+        assert!(D::constant(0.5) < a);
+        assert!(!D { v: 1.0, d: [f64::NAN, 0.0] }.is_finite());
+    }
+}

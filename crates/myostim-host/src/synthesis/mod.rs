@@ -1,0 +1,851 @@
+//! Optimal stimulation-pattern synthesis (paper 1 §2.2, §2.3.1; MODELS.md M5).
+//!
+//! Finds the quadriceps and hamstrings pulse-width patterns (n samples per muscle, each
+//! held for `t_end/n`, at a fixed frequency and amplitude) that move the knee model as
+//! asked with the least muscular effort:
+//!
+//! | strategy | cost | constraints |
+//! |---|---|---|
+//! | [`Strategy::Tracking`] (1) | eq. 11 against the quintic from rest to the target | bounds |
+//! | [`Strategy::OptimalTrajectory`] (2) | eq. 11 against the eq. 12 optimum | bounds |
+//! | [`Strategy::PointToPoint`] (3) | eq. 13 | bounds and eq. 14 |
+//! | [`Strategy::QuadTracking`] (§2.3.1) | eq. 18 against the repetitive reference | bounds |
+//!
+//! with the pulse-width bounds `0 ≤ PW ≤ PWmax` (PWmax ≤ 420 µs, and no more than the
+//! model's and the limits' maxima). Eq. 11 is
+//! `F = ∫ w_err·(θs − θref)² dt + ∫ w_q·αq² + w_h·αh² dt`, with **θ in degrees and t in
+//! seconds** (the paper leaves the units of the error term open): with weighting1
+//! (`w_err = w_q = w_h = 1`) an RMS tracking error of 1° over the movement costs as much
+//! as holding one muscle fully recruited throughout. The error integral is a sum over
+//! the output grid (10 ms by default); the effort integral is exact for the
+//! piecewise-constant samples, `Σ (t_end/n)·w·α(PWj)²`.
+//!
+//! Eq. 14 (strategy 3), angles in degrees: final angle and velocity equal to the target
+//! (within `angle_tolerance_deg` and `velocity_tolerance_deg_s`), `θmin ≤ θ ≤ θmax`,
+//! `|θ̇| ≤ θ̇max` and one direction of motion (`θ̇·sign(θf − θi) ≥ 0`) at every grid
+//! instant.
+//!
+//! The solver ([`solver`]) is a Gauss–Newton ℓ1-penalty SQP with a trust region whose
+//! QPs Clarabel solves, fed by exact derivatives of the fixed-step simulation (dual
+//! numbers through the core model, [`dual`], [`problem`]). The samples are initialised
+//! at 10 % of PWmax, as in the paper. The result's pulse widths are rounded to whole
+//! µs, as the safety supervisor delivers them (a width below 0.5 µs becomes 0: no
+//! pulse); the reported trajectory and criteria come from simulating that pattern at
+//! 1 ms, and the pattern is checked against the limits and played through the
+//! supervisor.
+
+pub mod criteria;
+pub mod dual;
+pub mod problem;
+pub mod reference;
+pub mod solver;
+
+use myostim_core::knee::KneeParams;
+use myostim_core::safety::{Limits, Reason};
+
+use crate::pattern::{ChannelArrays, StimPattern};
+use crate::simulate::{simulate_knee, SimOptions, Trajectory};
+use crate::supervise;
+use crate::{Error, Result};
+
+pub use criteria::Criteria;
+pub use reference::{EnergyOptimal, Reference};
+pub use solver::{Iteration, Settings, Status};
+
+use problem::Plant;
+use solver::Linearization;
+
+/// The synthesis strategies of paper 1.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Strategy {
+    /// Strategy 1: track the quintic from rest to the target (eq. 11).
+    Tracking,
+    /// Strategy 2: track the energy-optimal trajectory of eq. 12 (eq. 11).
+    OptimalTrajectory,
+    /// Strategy 3: reach the target with the least effort, no reference (eqs. 13–14).
+    PointToPoint,
+    /// The reduced system of §2.3.1: quadriceps only, hamstrings passive, repetitive
+    /// reference (eq. 18).
+    QuadTracking,
+}
+
+impl Strategy {
+    /// Every strategy.
+    pub const ALL: [Strategy; 4] = [
+        Strategy::Tracking,
+        Strategy::OptimalTrajectory,
+        Strategy::PointToPoint,
+        Strategy::QuadTracking,
+    ];
+
+    /// The name used by the CLI and Python.
+    pub fn name(self) -> &'static str {
+        match self {
+            Strategy::Tracking => "tracking",
+            Strategy::OptimalTrajectory => "optimal-trajectory",
+            Strategy::PointToPoint => "point-to-point",
+            Strategy::QuadTracking => "quad-tracking",
+        }
+    }
+
+    /// Parses a name (`tracking`, `optimal-trajectory`, `point-to-point`,
+    /// `quad-tracking`; `_` for `-` accepted).
+    pub fn parse(name: &str) -> Result<Self> {
+        let n = name.replace('_', "-");
+        Strategy::ALL
+            .into_iter()
+            .find(|s| s.name() == n)
+            .ok_or_else(|| {
+                Error::Synthesis(format!(
+                    "unknown strategy '{name}' (expected one of: {})",
+                    Strategy::ALL.map(|s| s.name()).join(", ")
+                ))
+            })
+    }
+
+    /// True when the hamstrings are stimulated.
+    pub fn uses_hamstrings(self) -> bool {
+        self != Strategy::QuadTracking
+    }
+}
+
+/// The weights of eq. 11 (dimensionless multipliers of the error term in deg²·s and of
+/// the effort terms in s).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Weights {
+    /// w_err, on ∫(θs − θref)² dt (θ in degrees).
+    pub w_err: f64,
+    /// w_q, on ∫αq² dt.
+    pub w_q: f64,
+    /// w_h, on ∫αh² dt.
+    pub w_h: f64,
+}
+
+/// Paper 1's weighting1: w_err = w_q = w_h = 1.
+pub const WEIGHTING1: Weights = Weights {
+    w_err: 1.0,
+    w_q: 1.0,
+    w_h: 1.0,
+};
+/// Paper 1's weighting2: w_err = 1, w_q = w_h = 10.
+pub const WEIGHTING2: Weights = Weights {
+    w_err: 1.0,
+    w_q: 10.0,
+    w_h: 10.0,
+};
+
+impl Default for Weights {
+    fn default() -> Self {
+        WEIGHTING1
+    }
+}
+
+impl Weights {
+    /// Parses `W_ERR,W_Q,W_H`, `weighting1` or `weighting2`.
+    pub fn parse(text: &str) -> Result<Self> {
+        match text.trim() {
+            "weighting1" => return Ok(WEIGHTING1),
+            "weighting2" => return Ok(WEIGHTING2),
+            _ => {}
+        }
+        let parts: Vec<&str> = text.split(',').map(str::trim).collect();
+        let bad = || {
+            Error::Synthesis(format!(
+                "weights '{text}': expected W_ERR,W_Q,W_H (three numbers ≥ 0), weighting1 or weighting2"
+            ))
+        };
+        if parts.len() != 3 {
+            return Err(bad());
+        }
+        let mut v = [0.0; 3];
+        for (slot, p) in v.iter_mut().zip(&parts) {
+            *slot = p.parse::<f64>().map_err(|_| bad())?;
+        }
+        let w = Weights {
+            w_err: v[0],
+            w_q: v[1],
+            w_h: v[2],
+        };
+        w.validate()?;
+        Ok(w)
+    }
+
+    fn validate(&self) -> Result<()> {
+        for (name, v) in [("w_err", self.w_err), ("w_q", self.w_q), ("w_h", self.w_h)] {
+            if !v.is_finite() || !(0.0..=1e6).contains(&v) {
+                return Err(Error::Synthesis(format!(
+                    "weight {name} = {v}: must be a finite number in [0, 1e6]"
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The movement asked for (angles: knee flexion in degrees; it starts at the model's
+/// rest angle, at rest).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Task {
+    /// Target (final) knee flexion θf (degrees); 30 by default (paper 1 §3.1).
+    pub final_angle_deg: f64,
+    /// Target final velocity (degrees/s); 0 by default.
+    pub final_velocity_deg_s: f64,
+    /// Lower angle bound θmin of strategy 3 (degrees); `None`: 5° below the lower of
+    /// the start and the target.
+    pub min_angle_deg: Option<f64>,
+    /// Upper angle bound θmax of strategy 3 (degrees); `None`: 5° above the higher.
+    pub max_angle_deg: Option<f64>,
+    /// Speed bound θ̇max of strategy 3 (degrees/s); 150 by default.
+    pub max_speed_deg_s: f64,
+    /// Tolerance on the angle constraints (degrees); 0.5 by default.
+    pub angle_tolerance_deg: f64,
+    /// Tolerance on the velocity constraints (degrees/s); 2 by default.
+    pub velocity_tolerance_deg_s: f64,
+}
+
+impl Default for Task {
+    fn default() -> Self {
+        Task {
+            final_angle_deg: 30.0,
+            final_velocity_deg_s: 0.0,
+            min_angle_deg: None,
+            max_angle_deg: None,
+            max_speed_deg_s: 150.0,
+            angle_tolerance_deg: 0.5,
+            velocity_tolerance_deg_s: 2.0,
+        }
+    }
+}
+
+/// The repetitive reference of the quadriceps-only strategy.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Repetitive {
+    /// The most extended angle of each cycle (degrees); 50 by default.
+    pub peak_angle_deg: f64,
+    /// Extension–flexion cycles over the duration; 2 by default.
+    pub cycles: usize,
+}
+
+impl Default for Repetitive {
+    fn default() -> Self {
+        Repetitive {
+            peak_angle_deg: 50.0,
+            cycles: 2,
+        }
+    }
+}
+
+/// Everything a synthesis needs besides the model.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SynthesisOptions {
+    /// The strategy.
+    pub strategy: Strategy,
+    /// The weights of eqs. 11, 13 and 18.
+    pub weights: Weights,
+    /// Samples per muscle, n (20 in the paper).
+    pub n_samples: usize,
+    /// Movement duration t_end (s).
+    pub duration_s: f64,
+    /// Stimulation frequency (Hz); 20 in the paper.
+    pub frequency_hz: f64,
+    /// Stimulation amplitude (mA), fixed (paper 1 modulates the width only).
+    pub amplitude_ma: f64,
+    /// PWmax (µs); `None`: the smaller of each muscle's model PWmax and the limits'
+    /// maximum phase width. A larger value is an error.
+    pub pw_max_us: Option<f64>,
+    /// The initial guess as a fraction of PWmax (0.1 in the paper).
+    pub initial_fraction: f64,
+    /// The movement (target, strategy 3's constraints).
+    pub task: Task,
+    /// The repetitive reference of [`Strategy::QuadTracking`].
+    pub repetitive: Repetitive,
+    /// Output grid of the error integral and the path constraints (ms).
+    pub grid_ms: u32,
+    /// Solver settings.
+    pub solver: Settings,
+    /// The stimulation limits the pattern must respect.
+    pub limits: Limits,
+}
+
+impl Default for SynthesisOptions {
+    fn default() -> Self {
+        SynthesisOptions {
+            strategy: Strategy::Tracking,
+            weights: WEIGHTING1,
+            n_samples: 20,
+            duration_s: 5.0,
+            frequency_hz: 20.0,
+            amplitude_ma: 40.0,
+            pw_max_us: None,
+            initial_fraction: 0.1,
+            task: Task::default(),
+            repetitive: Repetitive::default(),
+            grid_ms: 10,
+            solver: Settings::default(),
+            limits: Limits::default(),
+        }
+    }
+}
+
+/// What the supervisor did with the pattern.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct SupervisorCheck {
+    /// Pulses delivered.
+    pub pulses: usize,
+    /// Pulses changed (clamped or rate-limited), by count of events.
+    pub clamps: usize,
+    /// Pulses refused and faults (0 for a pattern that passes).
+    pub refusals: usize,
+}
+
+/// The result of a synthesis.
+#[derive(Debug, Clone)]
+pub struct Synthesis {
+    /// The strategy used.
+    pub strategy: Strategy,
+    /// The weights used.
+    pub weights: Weights,
+    /// The synthesised pattern (validated against the limits).
+    pub pattern: StimPattern,
+    /// Its simulation at 1 ms.
+    pub trajectory: Trajectory,
+    /// The reference on the trajectory's times (strategies 1, 2 and quad-tracking).
+    pub reference: Option<Reference>,
+    /// The criteria of the simulated movement.
+    pub criteria: Criteria,
+    /// How the solver ended.
+    pub status: Status,
+    /// Solver iterations.
+    pub iterations: usize,
+    /// The solver's final cost (eq. 11, 13 or 18 on its grid; deg²·s + s).
+    pub cost: f64,
+    /// The largest constraint violation at the solver's end, in tolerances (≤ 1: met).
+    pub violation: f64,
+    /// Simulations run: (with derivatives, without).
+    pub evaluations: (usize, usize),
+    /// The pulse widths per sample (µs): quadriceps, then hamstrings (empty when not
+    /// stimulated).
+    pub pulse_widths_us: [Vec<f64>; 2],
+    /// PWmax of each muscle (µs).
+    pub pw_max_us: [f64; 2],
+    /// Every iteration.
+    pub history: Vec<Iteration>,
+    /// The supervisor's verdict on the pattern.
+    pub supervisor: SupervisorCheck,
+    /// Strategy 3: whether the simulated pattern meets eq. 14 within the tolerances.
+    pub end_conditions_met: Option<bool>,
+    /// Strategy 2: the reference's optimisation.
+    pub energy_optimal: Option<EnergyOptimal>,
+}
+
+/// Checks the options; every problem names the setting and its allowed range.
+fn check(params: &KneeParams<f64>, o: &SynthesisOptions) -> Result<()> {
+    let bad = |m: String| Err(Error::Synthesis(m));
+    if !o.duration_s.is_finite() || o.duration_s <= 0.0 || o.duration_s > 60.0 {
+        return bad(format!(
+            "duration_s = {}: must be a number of seconds in (0, 60]",
+            o.duration_s
+        ));
+    }
+    if !o.frequency_hz.is_finite() || o.frequency_hz <= 0.0 || o.frequency_hz > 100.0 {
+        return bad(format!(
+            "frequency_Hz = {}: must be in (0, 100]",
+            o.frequency_hz
+        ));
+    }
+    if o.n_samples == 0 || o.n_samples > 500 {
+        return bad(format!("n_samples = {}: must be in [1, 500]", o.n_samples));
+    }
+    let sample_s = o.duration_s / o.n_samples as f64;
+    if sample_s * o.frequency_hz < 1.0 {
+        return bad(format!(
+            "n_samples = {} over {} s gives samples of {:.4} s, shorter than one pulse period \
+             at {} Hz: use fewer samples or a longer duration",
+            o.n_samples, o.duration_s, sample_s, o.frequency_hz
+        ));
+    }
+    if !o.amplitude_ma.is_finite() || o.amplitude_ma <= 0.0 {
+        return bad(format!("amplitude_mA = {}: must be above 0", o.amplitude_ma));
+    }
+    if !o.initial_fraction.is_finite() || !(0.0..=1.0).contains(&o.initial_fraction) {
+        return bad(format!(
+            "initial_fraction = {}: must be in [0, 1]",
+            o.initial_fraction
+        ));
+    }
+    if o.grid_ms == 0 || o.grid_ms > 100 {
+        return bad(format!("grid_ms = {}: must be in [1, 100]", o.grid_ms));
+    }
+    o.weights.validate()?;
+    if o.solver.max_iterations == 0 {
+        return bad("max_iterations = 0: must be at least 1".into());
+    }
+    let t = &o.task;
+    let rest = params.joint.rest_angle.to_degrees();
+    for (name, v) in [
+        ("final_angle_deg", t.final_angle_deg),
+        ("final_velocity_deg_s", t.final_velocity_deg_s),
+    ] {
+        if !v.is_finite() {
+            return bad(format!("{name} = {v}: not finite"));
+        }
+    }
+    for (name, v) in [
+        ("max_speed_deg_s", t.max_speed_deg_s),
+        ("angle_tolerance_deg", t.angle_tolerance_deg),
+        ("velocity_tolerance_deg_s", t.velocity_tolerance_deg_s),
+    ] {
+        if !v.is_finite() || v <= 0.0 {
+            return bad(format!("{name} = {v}: must be above 0"));
+        }
+    }
+    if o.strategy != Strategy::QuadTracking {
+        if (t.final_angle_deg - rest).abs() < t.angle_tolerance_deg {
+            return bad(format!(
+                "final_angle_deg = {}: equal to the start ({rest}°): no movement to synthesise",
+                t.final_angle_deg
+            ));
+        }
+        let (lo, hi) = angle_bounds(t, rest);
+        if lo >= hi {
+            return bad(format!(
+                "contradictory constraints: min_angle_deg = {lo} is not below max_angle_deg = {hi}"
+            ));
+        }
+        for (what, a) in [("the start", rest), ("final_angle_deg", t.final_angle_deg)] {
+            if a < lo || a > hi {
+                return bad(format!(
+                    "contradictory constraints: {what} ({a}°) is outside [min_angle_deg, max_angle_deg] = [{lo}, {hi}]"
+                ));
+            }
+        }
+        let dir = (t.final_angle_deg - rest).signum();
+        if t.final_velocity_deg_s * dir < 0.0 {
+            return bad(format!(
+                "contradictory constraints: final_velocity_deg_s = {} is against the one direction of motion (from {rest}° to {}°)",
+                t.final_velocity_deg_s, t.final_angle_deg
+            ));
+        }
+        if t.final_velocity_deg_s.abs() > t.max_speed_deg_s {
+            return bad(format!(
+                "contradictory constraints: |final_velocity_deg_s| = {} exceeds max_speed_deg_s = {}",
+                t.final_velocity_deg_s.abs(),
+                t.max_speed_deg_s
+            ));
+        }
+    } else {
+        let r = &o.repetitive;
+        if r.cycles == 0 || r.cycles > 20 || !r.peak_angle_deg.is_finite() {
+            return bad(format!(
+                "repetitive reference: cycles = {} must be in [1, 20] and peak_angle_deg = {} finite",
+                r.cycles, r.peak_angle_deg
+            ));
+        }
+    }
+    Ok(())
+}
+
+fn angle_bounds(t: &Task, rest: f64) -> (f64, f64) {
+    (
+        t.min_angle_deg
+            .unwrap_or(rest.min(t.final_angle_deg) - 5.0),
+        t.max_angle_deg
+            .unwrap_or(rest.max(t.final_angle_deg) + 5.0),
+    )
+}
+
+/// PWmax per muscle (µs) from the options, the model and the limits.
+fn pw_max(params: &KneeParams<f64>, o: &SynthesisOptions) -> Result<[f64; 2]> {
+    let mut out = [0.0; 2];
+    for (c, (slot, mp)) in out
+        .iter_mut()
+        .zip([&params.quadriceps, &params.hamstrings])
+        .enumerate()
+    {
+        let lim = o
+            .limits
+            .channels
+            .get(c)
+            .map(|l| f64::from(l.max_phase_width_us))
+            .unwrap_or(0.0);
+        let ceiling = mp.pw_max.us().min(lim);
+        *slot = match o.pw_max_us {
+            None => ceiling,
+            Some(p) if p.is_finite() && p > 0.0 && p <= ceiling => p,
+            Some(p) => {
+                return Err(Error::Synthesis(format!(
+                    "pw_max_us = {p}: must be in (0, {ceiling}] µs (the model's PWmax and the limits' max_phase_width_us for channel {c})"
+                )))
+            }
+        };
+        if *slot <= 0.0 {
+            return Err(Error::Synthesis(format!(
+                "channel {c}: the limits allow no pulse width (max_phase_width_us = 0)"
+            )));
+        }
+    }
+    Ok(out)
+}
+
+/// The synthesis problem handed to the solver.
+#[derive(Debug)]
+struct Synth {
+    plant: Plant,
+    /// Reference angle (°) on the grid rows (strategies with a reference).
+    reference: Option<Vec<f64>>,
+    weights: Weights,
+    /// Strategy 3's constraints: (θf, θ̇f, θmin, θmax, θ̇max, dir, tol_a, tol_v).
+    constraints: Option<PointConstraints>,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct PointConstraints {
+    final_angle: f64,
+    final_velocity: f64,
+    min_angle: f64,
+    max_angle: f64,
+    max_speed: f64,
+    direction: f64,
+    tol_a: f64,
+    tol_v: f64,
+}
+
+impl solver::Problem for Synth {
+    fn m(&self) -> usize {
+        self.plant.m()
+    }
+
+    fn evaluate(&self, x: &[f64], jacobian: bool) -> Result<Linearization> {
+        let m = self.plant.m();
+        let o = if jacobian {
+            self.plant.outputs_with_jacobian(x)?
+        } else {
+            self.plant.outputs(x)?
+        };
+        let rows = o.t_s.len();
+        let mut l = Linearization::default();
+        let grad = |j: &Vec<f64>, k: usize, s: f64| -> Vec<f64> {
+            j.get(k * m..(k + 1) * m)
+                .map(|r| r.iter().map(|v| v * s).collect())
+                .unwrap_or_default()
+        };
+        if let Some(r) = &self.reference {
+            for k in 1..rows {
+                let dt = o.t_s[k] - o.t_s[k - 1];
+                let s = (self.weights.w_err * dt).sqrt();
+                l.r.push(s * (o.angle_deg[k] - r.get(k).copied().unwrap_or(f64::NAN)));
+                if jacobian {
+                    l.jr.extend(grad(&o.d_angle, k, s));
+                }
+            }
+        }
+        let sample_s = self.plant.duration_us as f64 * 1e-6 / self.plant.n as f64;
+        for (i, &xi) in x.iter().enumerate() {
+            let w = if self.plant.muscle_of(i) == 0 {
+                self.weights.w_q
+            } else {
+                self.weights.w_h
+            };
+            let s = (w * sample_s).sqrt();
+            // A sample fixed off commands no recruitment.
+            let (a, da) = if self.plant.is_off(i) {
+                (0.0, 0.0)
+            } else {
+                self.plant.recruitment(i, xi)
+            };
+            l.r.push(s * a);
+            if jacobian {
+                let mut row = vec![0.0; m];
+                row[i] = s * da;
+                l.jr.extend(row);
+            }
+        }
+        if let Some(c) = &self.constraints {
+            let last = rows - 1;
+            l.h.push((o.angle_deg[last] - c.final_angle) / c.tol_a);
+            l.h.push((o.velocity_deg_s[last] - c.final_velocity) / c.tol_v);
+            if jacobian {
+                l.jh.extend(grad(&o.d_angle, last, 1.0 / c.tol_a));
+                l.jh.extend(grad(&o.d_velocity, last, 1.0 / c.tol_v));
+            }
+            for k in 1..rows {
+                let (a, v) = (o.angle_deg[k], o.velocity_deg_s[k]);
+                l.g.push((c.min_angle - a) / c.tol_a);
+                l.g.push((a - c.max_angle) / c.tol_a);
+                l.g.push(-c.direction * v / c.tol_v);
+                l.g.push((c.direction * v - c.max_speed) / c.tol_v);
+                if jacobian {
+                    l.jg.extend(grad(&o.d_angle, k, -1.0 / c.tol_a));
+                    l.jg.extend(grad(&o.d_angle, k, 1.0 / c.tol_a));
+                    l.jg.extend(grad(&o.d_velocity, k, -c.direction / c.tol_v));
+                    l.jg.extend(grad(&o.d_velocity, k, c.direction / c.tol_v));
+                }
+            }
+        }
+        Ok(l)
+    }
+}
+
+/// Runs a synthesis: `progress` is called after every solver iteration.
+pub fn synthesize(
+    params: &KneeParams<f64>,
+    options: &SynthesisOptions,
+    progress: &mut dyn FnMut(&Iteration),
+) -> Result<Synthesis> {
+    params.validate().map_err(|error| Error::ModelValue {
+        origin: None,
+        error,
+    })?;
+    check(params, options)?;
+    let o = options;
+    let pw_max_us = pw_max(params, o)?;
+    let duration_us = myostim_core::units::Micros::from_seconds(o.duration_s)
+        .map(|m| m.0)
+        .unwrap_or(0);
+    let step_us = 1000u64;
+    let grid_steps = o.grid_ms;
+    let plant = Plant {
+        params: *params,
+        n: o.n_samples,
+        hamstrings: o.strategy.uses_hamstrings(),
+        duration_us,
+        pw_max_us,
+        amplitude_ma: o.amplitude_ma,
+        frequency_hz: o.frequency_hz,
+        step_us,
+        grid_steps,
+        off: Vec::new(),
+    };
+    let m = plant.m();
+    let rest = params.joint.rest_angle.to_degrees();
+    let t = &o.task;
+    // The grid times of the simulation's output (as the solver sees them).
+    let x0 = vec![o.initial_fraction.max(LOWER); m];
+    let grid_t = plant.outputs(&x0)?.t_s;
+    let mut energy_optimal = None;
+    let reference_fn = |times: &[f64]| -> Result<Option<Reference>> {
+        Ok(match o.strategy {
+            Strategy::Tracking => Some(reference::quintic_reference(
+                times,
+                o.duration_s,
+                rest,
+                t.final_angle_deg,
+            )),
+            Strategy::OptimalTrajectory => None,
+            Strategy::PointToPoint => None,
+            Strategy::QuadTracking => Some(reference::repetitive(
+                times,
+                o.duration_s,
+                rest,
+                o.repetitive.peak_angle_deg,
+                o.repetitive.cycles,
+            )),
+        })
+    };
+    let mut grid_ref = reference_fn(&grid_t)?;
+    if o.strategy == Strategy::OptimalTrajectory {
+        let e = EnergyOptimal::solve(&params.joint, o.duration_s, rest, t.final_angle_deg)?;
+        grid_ref = Some(e.reference(&grid_t, o.duration_s, rest, t.final_angle_deg));
+        energy_optimal = Some(e);
+    }
+    let constraints = (o.strategy == Strategy::PointToPoint).then(|| {
+        let (lo, hi) = angle_bounds(t, rest);
+        PointConstraints {
+            final_angle: t.final_angle_deg,
+            final_velocity: t.final_velocity_deg_s,
+            min_angle: lo,
+            max_angle: hi,
+            max_speed: t.max_speed_deg_s,
+            direction: (t.final_angle_deg - rest).signum(),
+            tol_a: t.angle_tolerance_deg,
+            tol_v: t.velocity_tolerance_deg_s,
+        }
+    });
+    let mut problem = Synth {
+        plant,
+        reference: grid_ref.as_ref().map(|r| r.angle_deg.clone()),
+        weights: o.weights,
+        constraints,
+    };
+    let mut lo = vec![LOWER; m];
+    let mut hi = vec![1.0; m];
+    let mut history = Vec::new();
+    let mut sol = solver::solve(&problem, &x0, &lo, &hi, &o.solver, &mut |it| {
+        history.push(*it);
+        progress(it);
+    })?;
+    // Polish: a width that rounds to 0 µs delivers no pulse, a jump of the model
+    // (α(0⁺) > 0). Fix those samples off and solve again from where the solver ended,
+    // until the set of samples off no longer grows (at most three rounds).
+    let mut iterations = sol.iterations;
+    let mut evaluations = sol.evaluations;
+    for _ in 0..3 {
+        let off: Vec<bool> = sol
+            .x
+            .iter()
+            .enumerate()
+            .map(|(i, &xi)| {
+                problem.plant.is_off(i)
+                    || (xi * pw_max_us[problem.plant.muscle_of(i)]).round() == 0.0
+            })
+            .collect();
+        if off == problem.plant.off || off.iter().all(|&f| !f) {
+            break;
+        }
+        for (i, &f) in off.iter().enumerate() {
+            if f {
+                lo[i] = 0.0;
+                hi[i] = 0.0;
+            }
+        }
+        problem.plant.off = off;
+        let x_start: Vec<f64> = sol
+            .x
+            .iter()
+            .enumerate()
+            .map(|(i, &xi)| if problem.plant.is_off(i) { 0.0 } else { xi })
+            .collect();
+        let polish = Settings {
+            initial_radius: 0.05,
+            ..o.solver
+        };
+        sol = solver::solve(&problem, &x_start, &lo, &hi, &polish, &mut |it| {
+            let mut it = *it;
+            it.iteration += iterations;
+            history.push(it);
+            progress(&it);
+        })?;
+        iterations += sol.iterations;
+        evaluations.0 += sol.evaluations.0;
+        evaluations.1 += sol.evaluations.1;
+    }
+
+    // The pattern, with whole-µs widths as the supervisor delivers them.
+    let n = o.n_samples;
+    let mut widths: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
+    for (i, &xi) in sol.x.iter().enumerate() {
+        let c = problem.plant.muscle_of(i);
+        let w = if problem.plant.is_off(i) {
+            0.0
+        } else {
+            (xi * pw_max_us[c]).round().clamp(0.0, pw_max_us[c].floor())
+        };
+        widths[c].push(w);
+    }
+    let starts: Vec<f64> = (0..n)
+        .map(|j| problem.plant.sample_start_us(j) as f64 * 1e-6)
+        .collect();
+    let names = ["quadriceps", "hamstrings"];
+    let channels: Vec<ChannelArrays> = widths
+        .iter()
+        .zip(names)
+        .filter(|(w, _)| !w.is_empty())
+        .map(|(w, name)| ChannelArrays {
+            muscle: name.into(),
+            t_s: starts.clone(),
+            pulse_width_us: w.clone(),
+            amplitude_ma: vec![o.amplitude_ma],
+            frequency_hz: vec![o.frequency_hz],
+            train: Default::default(),
+        })
+        .collect();
+    let pattern = StimPattern::from_arrays(o.duration_s, channels)?;
+    supervise::validate(&pattern, &o.limits)?;
+    let supervised = supervise::supervise(&pattern, &o.limits, supervise::DEFAULT_TICK_US)?;
+    let mut check = SupervisorCheck {
+        pulses: supervised.pulses.len(),
+        ..Default::default()
+    };
+    for e in &supervised.events {
+        match e.reason {
+            Reason::AmplitudeClamped
+            | Reason::WidthClamped
+            | Reason::GapClamped
+            | Reason::AmplitudeRateLimited
+            | Reason::WidthRateLimited
+            | Reason::ChargeClamped => check.clamps += 1,
+            _ => check.refusals += 1,
+        }
+    }
+
+    let trajectory = simulate_knee(params, &pattern, o.duration_s, &SimOptions::default())?;
+    let reference = match (&energy_optimal, o.strategy) {
+        (Some(e), _) => Some(e.reference(
+            &trajectory.t_s,
+            o.duration_s,
+            rest,
+            t.final_angle_deg,
+        )),
+        _ => reference_fn(&trajectory.t_s)?,
+    };
+    let crit = criteria::criteria(&trajectory, reference.as_ref());
+    let end_conditions_met = constraints.map(|c| {
+        let ok_a = |a: f64| a >= c.min_angle - c.tol_a && a <= c.max_angle + c.tol_a;
+        (crit.final_angle_deg - c.final_angle).abs() <= c.tol_a
+            && (crit.final_velocity_deg_s - c.final_velocity).abs() <= c.tol_v
+            && trajectory.knee_flexion_deg.iter().all(|&a| ok_a(a))
+            && trajectory
+                .knee_velocity_deg_s
+                .iter()
+                .all(|&v| c.direction * v >= -c.tol_v && c.direction * v <= c.max_speed + c.tol_v)
+    });
+    Ok(Synthesis {
+        strategy: o.strategy,
+        weights: o.weights,
+        pattern,
+        trajectory,
+        reference,
+        criteria: crit,
+        status: sol.status,
+        iterations,
+        cost: sol.cost,
+        violation: sol.violation,
+        evaluations,
+        pulse_widths_us: widths,
+        pw_max_us,
+        history,
+        supervisor: check,
+        end_conditions_met,
+        energy_optimal,
+    })
+}
+
+/// The optimiser's lower bound on x: a pulse of 4·10⁻⁴ µs at PWmax = 420 µs. The
+/// simulation treats a width of exactly 0 as no pulse (a jump in the model), so the
+/// optimiser stays just above it; the result rounds it to 0.
+const LOWER: f64 = 1e-6;
+
+impl Synthesis {
+    /// The report as JSON: settings, status, criteria, widths, supervisor, history.
+    pub fn report_json(&self) -> serde_json::Value {
+        serde_json::json!({
+            "strategy": self.strategy.name(),
+            "weights": {"w_err": self.weights.w_err, "w_q": self.weights.w_q, "w_h": self.weights.w_h},
+            "status": self.status.name(),
+            "iterations": self.iterations,
+            "cost": self.cost,
+            "constraint_violation_tolerances": self.violation,
+            "simulations": {"with_derivatives": self.evaluations.0, "values_only": self.evaluations.1},
+            "criteria": self.criteria.to_json(),
+            "end_conditions_met": self.end_conditions_met,
+            "pulse_width_max_us": self.pw_max_us,
+            "quadriceps_pulse_width_us": self.pulse_widths_us[0],
+            "hamstrings_pulse_width_us": self.pulse_widths_us[1],
+            "supervisor": {
+                "pulses": self.supervisor.pulses,
+                "clamped_or_rate_limited": self.supervisor.clamps,
+                "refused": self.supervisor.refusals,
+            },
+            "energy_optimal_reference": self.energy_optimal.as_ref().map(|e| serde_json::json!({
+                "coefficients": e.coefficients,
+                "F_traj_quintic_J": e.f_traj_quintic_j,
+                "F_traj_J": e.f_traj_j,
+                "iterations": e.iterations,
+            })),
+            "history": self.history.iter().map(|h| serde_json::json!({
+                "iteration": h.iteration, "cost": h.cost, "violation": h.violation,
+                "radius": h.radius, "penalty": h.penalty, "accepted": h.accepted,
+            })).collect::<Vec<_>>(),
+        })
+    }
+}
