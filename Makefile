@@ -1,7 +1,10 @@
 # myostim: the two commands of the README's quick start, and their parts.
 #
 #   make demo   release build; simulates the default knee under a 20 Hz quadriceps train
-#               ramping to 420 µs; prints the final angle; writes out/demo_trajectory.csv
+#               ramping to 420 µs; prints the final angle; writes out/demo_trajectory.csv;
+#               then synthesises paper 1's strategies 1 (tracking) and 3 (point-to-point)
+#               on the default model, prints their criteria (paper 1 Fig. 5) and writes
+#               the patterns, reports and trajectories to out/synth_*
 #   make test   every test: formatting and lints, cargo test for the workspace, the core
 #               built (and linted) for the Cortex-M4F target, the Python wheel and pytest
 #
@@ -27,6 +30,13 @@ demo: setup-rust
 	./target/release/myostim simulate --model default \
 	    --pattern examples/patterns/quadriceps_ramp_20hz.json \
 	    --duration 5 --out out/demo_trajectory.csv
+	for s in tracking point-to-point; do \
+	    ./target/release/myostim synthesize --strategy $$s --model default \
+	        --out out/synth_$$s.json --report out/synth_$$s.report.json \
+	        --trajectory out/synth_$$s.csv; \
+	done
+	./target/release/myostim synthesis-table out/synth_tracking.report.json \
+	    out/synth_point-to-point.report.json
 
 test: setup-rust lint rust-test thumb python-test
 	@echo "make test: all passed"

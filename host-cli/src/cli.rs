@@ -38,6 +38,68 @@ pub enum Command {
     /// Stimulation limits: print the defaults as an editable file.
     #[command(subcommand)]
     Limits(LimitsCommand),
+    /// Synthesise an optimal stimulation pattern (paper 1's strategies).
+    Synthesize(SynthesizeArgs),
+    /// Print the criteria of synthesis reports side by side (paper 1 Fig. 5).
+    SynthesisTable {
+        /// Reports written by `synthesize --report`.
+        #[arg(required = true)]
+        reports: Vec<PathBuf>,
+    },
+}
+
+/// The synthesis strategies (paper 1 §2.2.2, §2.3.1).
+#[derive(Debug, Clone, Copy, ValueEnum, PartialEq, Eq)]
+pub enum StrategyArg {
+    /// Strategy 1: track the quintic from rest to the target (eq. 11).
+    Tracking,
+    /// Strategy 2: track the energy-optimal trajectory of eq. 12.
+    OptimalTrajectory,
+    /// Strategy 3: reach the target at rest with the least effort (eqs. 13–14).
+    PointToPoint,
+    /// Quadriceps only, hamstrings passive, repetitive reference (eq. 18).
+    QuadTracking,
+}
+
+/// `myostim synthesize …`
+#[derive(Debug, clap::Args)]
+#[command(after_help = EXIT_CODES)]
+pub struct SynthesizeArgs {
+    /// The strategy.
+    #[arg(long, value_enum)]
+    pub strategy: StrategyArg,
+    /// The model: a TOML file, or `default` for the built-in knee.
+    #[arg(long, default_value = "default")]
+    pub model: String,
+    /// Weights W_ERR,W_Q,W_H of the cost (error in deg²·s, effort in s), or
+    /// `weighting1` (1,1,1) / `weighting2` (1,10,10).
+    #[arg(long, default_value = "weighting1")]
+    pub weights: String,
+    /// Pulse-width samples per muscle.
+    #[arg(long, default_value_t = 20)]
+    pub samples: usize,
+    /// Movement duration (s).
+    #[arg(long, default_value_t = 5.0)]
+    pub duration: f64,
+    /// Target knee flexion (degrees) of strategies 1–3; the default model holds 39° at
+    /// most, so paper 1's 30° is out of its reach.
+    #[arg(long, default_value_t = 45.0)]
+    pub target_deg: f64,
+    /// Stimulation limits (TOML); the defaults (surface electrodes) if absent.
+    #[arg(long)]
+    pub limits: Option<PathBuf>,
+    /// Most solver iterations.
+    #[arg(long, default_value_t = 60)]
+    pub max_iterations: usize,
+    /// Write the synthesised pattern (JSON) here.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Write the report (JSON: status, criteria, widths, supervisor, history) here.
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+    /// Write the simulated trajectory (CSV, 1 ms) here.
+    #[arg(long)]
+    pub trajectory: Option<PathBuf>,
 }
 
 /// `myostim model …`

@@ -4,6 +4,7 @@ mod limits;
 mod model;
 mod pattern;
 mod simulate;
+mod synthesize;
 
 use crate::cli::{Cli, Command};
 
@@ -14,5 +15,7 @@ pub fn run(cli: &Cli) -> anyhow::Result<()> {
         Command::Simulate(args) => simulate::run(args, cli.quiet),
         Command::Pattern(p) => pattern::run(p, cli.quiet),
         Command::Limits(l) => limits::run(l),
+        Command::Synthesize(args) => synthesize::run(args, cli.quiet),
+        Command::SynthesisTable { reports } => synthesize::table(reports),
     }
 }

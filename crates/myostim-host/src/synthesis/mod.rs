@@ -186,7 +186,9 @@ impl Weights {
 /// rest angle, at rest).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Task {
-    /// Target (final) knee flexion θf (degrees); 30 by default (paper 1 §3.1).
+    /// Target (final) knee flexion θf (degrees); 45 by default. Paper 1 §3.1 moves the
+    /// knee to 30°, but the default model's quadriceps holds it at about 39° at most
+    /// (420 µs; docs/knee-model.md), so 30° is out of its reach.
     pub final_angle_deg: f64,
     /// Target final velocity (degrees/s); 0 by default.
     pub final_velocity_deg_s: f64,
@@ -206,7 +208,7 @@ pub struct Task {
 impl Default for Task {
     fn default() -> Self {
         Task {
-            final_angle_deg: 30.0,
+            final_angle_deg: 45.0,
             final_velocity_deg_s: 0.0,
             min_angle_deg: None,
             max_angle_deg: None,

@@ -17,7 +17,7 @@ use super::dual::Dual;
 use crate::{Error, Result};
 
 /// Derivative directions carried per dual run.
-pub const CHUNK: usize = 8;
+pub const CHUNK: usize = 16;
 
 /// What the variables drive.
 #[derive(Debug, Clone)]

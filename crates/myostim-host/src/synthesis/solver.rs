@@ -132,7 +132,7 @@ impl Default for Settings {
             max_iterations: 60,
             initial_radius: 0.25,
             max_radius: 1.0,
-            tolerance: 1e-7,
+            tolerance: 1e-6,
             initial_penalty: 10.0,
             max_penalty: 1e5,
         }

@@ -1,0 +1,141 @@
+//! `myostim synthesize`.
+
+use std::path::PathBuf;
+
+use anyhow::{bail, Context, Result};
+use myostim_host::io::write_atomic;
+use myostim_host::synthesis::{self, Status, Strategy, SynthesisOptions, Weights};
+
+use crate::cli::{StrategyArg, SynthesizeArgs};
+
+pub fn run(args: &SynthesizeArgs, quiet: bool) -> Result<()> {
+    let model = myostim_host::model::load(&args.model)?;
+    let strategy = match args.strategy {
+        StrategyArg::Tracking => Strategy::Tracking,
+        StrategyArg::OptimalTrajectory => Strategy::OptimalTrajectory,
+        StrategyArg::PointToPoint => Strategy::PointToPoint,
+        StrategyArg::QuadTracking => Strategy::QuadTracking,
+    };
+    let mut options = SynthesisOptions {
+        strategy,
+        weights: Weights::parse(&args.weights)?,
+        n_samples: args.samples,
+        duration_s: args.duration,
+        limits: myostim_host::limits::load(args.limits.as_deref())?,
+        ..Default::default()
+    };
+    options.task.final_angle_deg = args.target_deg;
+    options.solver.max_iterations = args.max_iterations;
+    let started = std::time::Instant::now();
+    let s = synthesis::synthesize(&model, &options, &mut |it| {
+        if !quiet {
+            eprintln!(
+                "iteration {:3}: cost {:.6}, constraint violation {:.3} (tolerances), trust radius {:.2e}{}",
+                it.iteration,
+                it.cost,
+                it.violation,
+                it.radius,
+                if it.accepted { "" } else { " (step rejected)" }
+            );
+        }
+    })?;
+    let elapsed = started.elapsed().as_secs_f64();
+    if let Some(path) = &args.report {
+        let mut v = s.report_json();
+        v["elapsed_s"] = serde_json::json!(elapsed);
+        write_atomic(path, |w| {
+            serde_json::to_writer_pretty(&mut *w, &v)?;
+            w.write_all(b"\n")
+        })?;
+    }
+    let c = &s.criteria;
+    if s.status != Status::Converged {
+        bail!(
+            "synthesis ({}) ended with status {} after {} iterations (constraint violation {:.3} tolerances, final angle {:.2}°); no pattern written",
+            strategy.name(),
+            s.status.name(),
+            s.iterations,
+            s.violation,
+            c.final_angle_deg
+        );
+    }
+    s.pattern.save(&args.out)?;
+    if let Some(path) = &args.trajectory {
+        write_atomic(path, |w| s.trajectory.write_csv(w))?;
+    }
+    if !quiet {
+        println!(
+            "{}: {} in {} iterations ({:.2} s); E_art {:.4} W, E_mus {:.4}, mean R_co {:.4}{}; final {:.2}° at {:.2} °/s; supervisor: {} pulses, {} refused",
+            strategy.name(),
+            s.status.name(),
+            s.iterations,
+            elapsed,
+            c.e_art_w,
+            c.e_mus,
+            c.mean_r_co,
+            c.nrmsd_percent
+                .map(|n| format!(", NRMSD {n:.2} %"))
+                .unwrap_or_default(),
+            c.final_angle_deg,
+            c.final_velocity_deg_s,
+            s.supervisor.pulses,
+            s.supervisor.refusals
+        );
+        println!("wrote {}", args.out.display());
+    }
+    Ok(())
+}
+
+/// Prints the criteria of synthesis reports as a table: raw values, and E_art and E_mus
+/// normalised by their largest value over the rows (as paper 1 Fig. 5b shows them).
+pub fn table(reports: &[PathBuf]) -> Result<()> {
+    let mut rows = Vec::new();
+    for p in reports {
+        let text = myostim_host::io::read_text(p)?;
+        let v: serde_json::Value = serde_json::from_str(&text)
+            .with_context(|| format!("report {}: not JSON", p.display()))?;
+        let num = |key: &str| -> Result<f64> {
+            v["criteria"][key]
+                .as_f64()
+                .with_context(|| format!("report {}: no number criteria.{key}", p.display()))
+        };
+        let name = v["strategy"]
+            .as_str()
+            .with_context(|| format!("report {}: no strategy", p.display()))?
+            .to_string();
+        let nrmsd = v["criteria"]["NRMSD_percent"].as_f64();
+        rows.push((
+            name,
+            v["status"].as_str().unwrap_or("?").to_string(),
+            num("E_art_W")?,
+            num("E_mus")?,
+            num("mean_R_co")?,
+            num("max_R_co")?,
+            nrmsd,
+            num("final_angle_deg")?,
+        ));
+    }
+    let max_art = rows.iter().map(|r| r.2).fold(0.0, f64::max);
+    let max_mus = rows.iter().map(|r| r.3).fold(0.0, f64::max);
+    let norm = |x: f64, m: f64| if m > 0.0 { x / m } else { 0.0 };
+    println!(
+        "{:<20} {:<10} {:>9} {:>8} {:>7} {:>8} {:>9} {:>9} {:>9} {:>9}",
+        "strategy", "status", "E_art/W", "E_art n", "E_mus", "E_mus n", "mean R_co", "max R_co", "NRMSD/%", "final/deg"
+    );
+    for r in &rows {
+        println!(
+            "{:<20} {:<10} {:>9.4} {:>8.3} {:>7.4} {:>8.3} {:>9.4} {:>9.4} {:>9} {:>9.2}",
+            r.0,
+            r.1,
+            r.2,
+            norm(r.2, max_art),
+            r.3,
+            norm(r.3, max_mus),
+            r.4,
+            r.5,
+            r.6.map(|n| format!("{n:.2}")).unwrap_or_else(|| "-".into()),
+            r.7
+        );
+    }
+    Ok(())
+}
