@@ -3,6 +3,7 @@
 //! myostim's exception classes; it computes nothing itself.
 
 mod errors;
+mod synthesis;
 
 use errors::{to_py, PatternError};
 
@@ -318,6 +319,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<KneeModel>()?;
     m.add_class::<Pattern>()?;
     errors::register(m)?;
+    synthesis::register(m)?;
     m.add(
         "PULSE_WIDTH_CEILING_US",
         myostim_core::units::PULSE_WIDTH_CEILING_US,

@@ -36,6 +36,8 @@ from myostim._native import (
     Pattern,
     PatternError,
     SimulationError,
+    SynthesisCost,
+    synthesize,
     __version__,
 )
 
@@ -58,5 +60,7 @@ __all__ = [
     "Pattern",
     "PatternError",
     "SimulationError",
+    "SynthesisCost",
+    "synthesize",
     "__version__",
 ]

@@ -1,7 +1,7 @@
 """Type stubs of myostim's native module."""
 
 from os import PathLike
-from typing import Literal, Mapping, Optional, Sequence, Union
+from typing import Any, Literal, Mapping, Optional, Sequence, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -103,3 +103,52 @@ class KneeModel:
         ``knee_velocity_deg_s``, and per muscle ``<m>_force_N``, ``<m>_recruitment``,
         ``<m>_torque_N_m``, ``<m>_pi_c``, ``<m>_stiffness_N_per_m``, ``<m>_ce_strain``."""
     def __eq__(self, other: object) -> bool: ...
+
+_Weights = Union[Literal["weighting1", "weighting2"], Sequence[float]]
+_Strategy = Literal["tracking", "optimal-trajectory", "point-to-point", "quad-tracking"]
+
+def synthesize(
+    model: KneeModel,
+    *,
+    strategy: _Strategy = "tracking",
+    weights: Optional[_Weights] = None,
+    n_samples: int = 20,
+    duration_s: float = 5.0,
+    target_deg: float = 45.0,
+    max_iterations: int = 60,
+) -> dict[str, Any]:
+    """Synthesises a stimulation pattern (paper 1's strategies; MODELS.md M5).
+
+    Returns a dict: ``pattern`` (Pattern), ``trajectory`` (columns as
+    ``KneeModel.simulate``), ``reference_deg`` (array or None), ``criteria`` (E_art_W,
+    E_mus, mean_R_co, max_R_co, R_co array, NRMSD_percent, rms_error_deg,
+    final_angle_deg, final_velocity_deg_s, max_speed_deg_s), ``status`` ("converged",
+    "infeasible", "stalled", "max_iterations", "subproblem_failed"), ``iterations``,
+    ``cost``, ``violation`` (in tolerances), ``end_conditions_met`` (strategy 3),
+    ``pulse_width_us`` (per muscle) and ``supervisor`` (pulses, refused, clamped).
+    Weights: (w_err, w_q, w_h), the error term in deg²·s. Raises SynthesisError for
+    invalid requests; failure to converge is a status."""
+
+class SynthesisCost:
+    """The cost a synthesis minimises (deg²·s + s), evaluated by the same Rust
+    simulation without derivatives (for baselines such as scipy's L-BFGS-B)."""
+
+    def __init__(
+        self,
+        model: KneeModel,
+        *,
+        strategy: _Strategy = "tracking",
+        weights: Optional[_Weights] = None,
+        n_samples: int = 20,
+        duration_s: float = 5.0,
+        target_deg: float = 45.0,
+    ) -> None: ...
+    @property
+    def n_variables(self) -> int: ...
+    @property
+    def pw_max_us(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def initial_us(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def lower_us(self) -> float: ...
+    def __call__(self, pw_us: _Values) -> float: ...

@@ -588,12 +588,22 @@ impl solver::Problem for Synth {
     }
 }
 
-/// Runs a synthesis: `progress` is called after every solver iteration.
-pub fn synthesize(
-    params: &KneeParams<f64>,
-    options: &SynthesisOptions,
-    progress: &mut dyn FnMut(&Iteration),
-) -> Result<Synthesis> {
+/// The synthesis problem of a model and options, set up (references computed) and
+/// ready to be evaluated or solved.
+#[derive(Debug)]
+pub struct CostFunction {
+    problem: Synth,
+    /// The initial guess (normalised widths x = PW/PWmax).
+    pub x0: Vec<f64>,
+    /// PWmax per muscle (µs).
+    pub pw_max_us: [f64; 2],
+    energy_optimal: Option<EnergyOptimal>,
+    rest_deg: f64,
+}
+
+impl CostFunction {
+    /// Checks the options and sets up the problem.
+    pub fn new(params: &KneeParams<f64>, options: &SynthesisOptions) -> Result<Self> {
     params.validate().map_err(|error| Error::ModelValue {
         origin: None,
         error,
@@ -663,11 +673,95 @@ pub fn synthesize(
             tol_v: t.velocity_tolerance_deg_s,
         }
     });
-    let mut problem = Synth {
+    let problem = Synth {
         plant,
         reference: grid_ref.as_ref().map(|r| r.angle_deg.clone()),
         weights: o.weights,
         constraints,
+    };
+        Ok(CostFunction {
+            problem,
+            x0,
+            pw_max_us,
+            energy_optimal,
+            rest_deg: rest,
+        })
+    }
+
+    /// Number of variables (n per stimulated muscle, quadriceps first).
+    pub fn n_variables(&self) -> usize {
+        self.problem.plant.m()
+    }
+
+    /// PWmax (µs) of variable `i`.
+    pub fn pw_max_of(&self, i: usize) -> f64 {
+        self.pw_max_us[self.problem.plant.muscle_of(i).min(1)]
+    }
+
+    /// The solver's lower bound on every normalised width (see [`LOWER`]).
+    pub fn lower_bound(&self) -> f64 {
+        LOWER
+    }
+
+    /// The cost (eq. 11, 13 or 18; deg²·s + s) at the pulse widths `pw_us` (µs,
+    /// quadriceps then hamstrings), without derivatives: what the solver minimises.
+    pub fn cost(&self, pw_us: &[f64]) -> Result<f64> {
+        let m = self.n_variables();
+        if pw_us.len() != m {
+            return Err(Error::Synthesis(format!(
+                "{} pulse widths given, the problem has {m}",
+                pw_us.len()
+            )));
+        }
+        let x: Vec<f64> = pw_us
+            .iter()
+            .enumerate()
+            .map(|(i, &w)| w / self.pw_max_us[self.problem.plant.muscle_of(i)])
+            .collect();
+        if x.iter().any(|v| !v.is_finite() || *v < 0.0 || *v > 1.0) {
+            return Err(Error::Synthesis(
+                "pulse widths must be finite and within [0, PWmax]".into(),
+            ));
+        }
+        Ok(solver::Problem::evaluate(&self.problem, &x, false)?.cost())
+    }
+}
+
+/// Runs a synthesis: `progress` is called after every solver iteration.
+pub fn synthesize(
+    params: &KneeParams<f64>,
+    options: &SynthesisOptions,
+    progress: &mut dyn FnMut(&Iteration),
+) -> Result<Synthesis> {
+    let o = options;
+    let setup = CostFunction::new(params, options)?;
+    let CostFunction {
+        mut problem,
+        x0,
+        pw_max_us,
+        energy_optimal,
+        rest_deg: rest,
+    } = setup;
+    let m = problem.plant.m();
+    let t = &o.task;
+    let constraints = problem.constraints;
+    let reference_fn = |times: &[f64]| -> Option<Reference> {
+        match o.strategy {
+            Strategy::Tracking => Some(reference::quintic_reference(
+                times,
+                o.duration_s,
+                rest,
+                t.final_angle_deg,
+            )),
+            Strategy::QuadTracking => Some(reference::repetitive(
+                times,
+                o.duration_s,
+                rest,
+                o.repetitive.peak_angle_deg,
+                o.repetitive.cycles,
+            )),
+            _ => None,
+        }
     };
     let mut lo = vec![LOWER; m];
     let mut hi = vec![1.0; m];
@@ -778,7 +872,7 @@ pub fn synthesize(
             rest,
             t.final_angle_deg,
         )),
-        _ => reference_fn(&trajectory.t_s)?,
+        _ => reference_fn(&trajectory.t_s),
     };
     let crit = criteria::criteria(&trajectory, reference.as_ref());
     let end_conditions_met = constraints.map(|c| {

@@ -1,0 +1,195 @@
+//! Pattern synthesis (paper 1's strategies) for Python: `synthesize` and
+//! `SynthesisCost` (the same cost, evaluated without derivatives, for baselines).
+
+use myostim_host::synthesis::{
+    self, CostFunction, Strategy, Synthesis, SynthesisOptions, Weights,
+};
+use numpy::{PyArray1, PyArrayLike1, AllowTypeChange};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::errors::to_py;
+use crate::{KneeModel, Pattern};
+
+/// Weights from `"weighting1"`, `"weighting2"` or a 3-sequence (w_err, w_q, w_h).
+fn weights(obj: &Bound<'_, PyAny>) -> PyResult<Weights> {
+    if let Ok(s) = obj.extract::<String>() {
+        return Weights::parse(&s).map_err(to_py);
+    }
+    let v: Vec<f64> = obj.extract().map_err(|_| {
+        to_py(myostim_host::Error::Synthesis(
+            "weights must be 'weighting1', 'weighting2' or (w_err, w_q, w_h)".into(),
+        ))
+    })?;
+    let text = v.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(",");
+    Weights::parse(&text).map_err(to_py)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn options(
+    strategy: &str,
+    w: &Bound<'_, PyAny>,
+    n_samples: usize,
+    duration_s: f64,
+    target_deg: f64,
+    max_iterations: usize,
+) -> PyResult<SynthesisOptions> {
+    let mut o = SynthesisOptions {
+        strategy: Strategy::parse(strategy).map_err(to_py)?,
+        weights: weights(w)?,
+        n_samples,
+        duration_s,
+        ..Default::default()
+    };
+    o.task.final_angle_deg = target_deg;
+    o.solver.max_iterations = max_iterations;
+    Ok(o)
+}
+
+fn result<'py>(py: Python<'py>, s: Synthesis) -> PyResult<Bound<'py, PyDict>> {
+    let out = PyDict::new(py);
+    out.set_item("status", s.status.name())?;
+    out.set_item("iterations", s.iterations)?;
+    out.set_item("cost", s.cost)?;
+    out.set_item("violation", s.violation)?;
+    out.set_item("end_conditions_met", s.end_conditions_met)?;
+    let traj = PyDict::new(py);
+    for (name, col) in s.trajectory.columns() {
+        traj.set_item(name, PyArray1::from_slice(py, col))?;
+    }
+    out.set_item("trajectory", traj)?;
+    out.set_item(
+        "reference_deg",
+        s.reference
+            .as_ref()
+            .map(|r| PyArray1::from_slice(py, &r.angle_deg)),
+    )?;
+    let c = &s.criteria;
+    let crit = PyDict::new(py);
+    crit.set_item("E_art_W", c.e_art_w)?;
+    crit.set_item("E_mus", c.e_mus)?;
+    crit.set_item("mean_R_co", c.mean_r_co)?;
+    crit.set_item("max_R_co", c.max_r_co)?;
+    crit.set_item("NRMSD_percent", c.nrmsd_percent)?;
+    crit.set_item("rms_error_deg", c.rms_error_deg)?;
+    crit.set_item("final_angle_deg", c.final_angle_deg)?;
+    crit.set_item("final_velocity_deg_s", c.final_velocity_deg_s)?;
+    crit.set_item("max_speed_deg_s", c.max_speed_deg_s)?;
+    crit.set_item(
+        "R_co",
+        PyArray1::from_vec(py, synthesis::criteria::r_co_series(&s.trajectory)),
+    )?;
+    out.set_item("criteria", crit)?;
+    let pw = PyDict::new(py);
+    pw.set_item("quadriceps", PyArray1::from_slice(py, &s.pulse_widths_us[0]))?;
+    if !s.pulse_widths_us[1].is_empty() {
+        pw.set_item("hamstrings", PyArray1::from_slice(py, &s.pulse_widths_us[1]))?;
+    }
+    out.set_item("pulse_width_us", pw)?;
+    let sup = PyDict::new(py);
+    sup.set_item("pulses", s.supervisor.pulses)?;
+    sup.set_item("clamped_or_rate_limited", s.supervisor.clamps)?;
+    sup.set_item("refused", s.supervisor.refusals)?;
+    out.set_item("supervisor", sup)?;
+    out.set_item("pattern", Pattern { inner: s.pattern })?;
+    Ok(out)
+}
+
+/// Synthesises a pattern; returns a dict with `pattern`, `trajectory`, `criteria`,
+/// `status`, `iterations`, and more (see the stubs).
+#[allow(clippy::too_many_arguments)]
+#[pyfunction]
+#[pyo3(signature = (model, *, strategy="tracking", weights=None, n_samples=20, duration_s=5.0, target_deg=45.0, max_iterations=60))]
+fn synthesize<'py>(
+    py: Python<'py>,
+    model: &KneeModel,
+    strategy: &str,
+    weights: Option<&Bound<'py, PyAny>>,
+    n_samples: usize,
+    duration_s: f64,
+    target_deg: f64,
+    max_iterations: usize,
+) -> PyResult<Bound<'py, PyDict>> {
+    let default_w = "weighting1".into_pyobject(py)?.into_any();
+    let w = weights.unwrap_or(&default_w);
+    let o = options(strategy, w, n_samples, duration_s, target_deg, max_iterations)?;
+    let params = model.params;
+    let s = py
+        .detach(|| synthesis::synthesize(&params, &o, &mut |_| {}))
+        .map_err(to_py)?;
+    result(py, s)
+}
+
+/// The cost a synthesis minimises (eq. 11, 13 or 18; deg²·s + s), evaluated by the
+/// same Rust simulation without derivatives: for baselines (scipy) and checks.
+#[pyclass(module = "myostim._native", frozen)]
+#[derive(Debug)]
+struct SynthesisCost {
+    inner: CostFunction,
+}
+
+#[pymethods]
+impl SynthesisCost {
+    #[allow(clippy::too_many_arguments)]
+    #[new]
+    #[pyo3(signature = (model, *, strategy="tracking", weights=None, n_samples=20, duration_s=5.0, target_deg=45.0))]
+    fn new(
+        py: Python<'_>,
+        model: &KneeModel,
+        strategy: &str,
+        weights: Option<&Bound<'_, PyAny>>,
+        n_samples: usize,
+        duration_s: f64,
+        target_deg: f64,
+    ) -> PyResult<Self> {
+        let default_w = "weighting1".into_pyobject(py)?.into_any();
+        let w = weights.unwrap_or(&default_w);
+        let o = options(strategy, w, n_samples, duration_s, target_deg, 1)?;
+        CostFunction::new(&model.params, &o)
+            .map(|inner| SynthesisCost { inner })
+            .map_err(to_py)
+    }
+
+    /// Number of pulse widths (n per stimulated muscle, quadriceps first).
+    #[getter]
+    fn n_variables(&self) -> usize {
+        self.inner.n_variables()
+    }
+
+    /// PWmax per variable (µs).
+    #[getter]
+    fn pw_max_us<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        let v: Vec<f64> = (0..self.inner.n_variables())
+            .map(|i| self.inner.pw_max_of(i))
+            .collect();
+        PyArray1::from_vec(py, v)
+    }
+
+    /// The solver's starting point (µs): 10 % of PWmax.
+    #[getter]
+    fn initial_us<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        let v: Vec<f64> = (0..self.inner.n_variables())
+            .map(|i| self.inner.pw_max_of(i) * self.inner.x0[i])
+            .collect();
+        PyArray1::from_vec(py, v)
+    }
+
+    /// The smallest width (µs) the solver uses (a width of exactly 0 is no pulse).
+    #[getter]
+    fn lower_us(&self) -> f64 {
+        self.inner.lower_bound() * self.inner.pw_max_us[0]
+    }
+
+    /// The cost at pulse widths `pw_us` (µs).
+    fn __call__(&self, py: Python<'_>, pw_us: PyArrayLike1<'_, f64, AllowTypeChange>) -> PyResult<f64> {
+        let v = pw_us.as_array().to_vec();
+        py.detach(|| self.inner.cost(&v)).map_err(to_py)
+    }
+}
+
+/// Registers the synthesis functions and classes.
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(synthesize, m)?)?;
+    m.add_class::<SynthesisCost>()?;
+    Ok(())
+}
