@@ -78,8 +78,9 @@ wheel: setup-rust setup-python
 python-test: wheel
 	cd python && ../$(PY) -m pytest -q
 
-bench: setup-rust
+bench: setup-rust wheel
 	$(CARGO) bench -p myostim-benches
+	$(PY) benches/python/synthesis_baseline.py
 
 clean:
 	$(CARGO) clean

@@ -11,7 +11,8 @@ struct Scratch(PathBuf);
 
 impl Scratch {
     fn new(test: &str) -> Self {
-        let root = std::env::temp_dir().join(format!("myostim-synth-{}-{test}", std::process::id()));
+        let root =
+            std::env::temp_dir().join(format!("myostim-synth-{}-{test}", std::process::id()));
         let _ = fs::remove_dir_all(&root);
         fs::create_dir_all(&root).unwrap();
         Scratch(root)
@@ -49,23 +50,50 @@ fn synthesize_quad_tracking_writes_a_pattern_the_simulator_reads_back() {
     let d = Scratch::new("quad");
     let (out, report, traj) = (d.path("p.json"), d.path("r.json"), d.path("t.csv"));
     let (code, stdout, stderr) = run(&[
-        "synthesize", "--strategy", "quad-tracking", "--model", "default", "--samples", "10",
-        "--out", &out, "--report", &report, "--trajectory", &traj,
+        "synthesize",
+        "--strategy",
+        "quad-tracking",
+        "--model",
+        "default",
+        "--samples",
+        "10",
+        "--out",
+        &out,
+        "--report",
+        &report,
+        "--trajectory",
+        &traj,
     ]);
     assert_eq!(code, Some(0), "{stdout}\n{stderr}");
     assert!(stderr.contains("iteration   1:"), "progress: {stderr}");
-    assert!(stdout.contains("quad-tracking: converged") && stdout.contains("0 refused"), "{stdout}");
+    assert!(
+        stdout.contains("quad-tracking: converged") && stdout.contains("0 refused"),
+        "{stdout}"
+    );
     let r: serde_json::Value = serde_json::from_str(&fs::read_to_string(&report).unwrap()).unwrap();
     assert_eq!(r["status"], "converged");
     assert_eq!(r["quadriceps_pulse_width_us"].as_array().unwrap().len(), 10);
-    assert!(r["criteria"]["NRMSD_percent"].as_f64().unwrap() < 5.0, "{}", r["criteria"]);
+    assert!(
+        r["criteria"]["NRMSD_percent"].as_f64().unwrap() < 5.0,
+        "{}",
+        r["criteria"]
+    );
     // The pattern is a valid pattern file: the simulator runs it.
     let (code, _, stderr) = run(&[
-        "simulate", "--model", "default", "--pattern", &out, "--duration", "5", "--out",
+        "simulate",
+        "--model",
+        "default",
+        "--pattern",
+        &out,
+        "--duration",
+        "5",
+        "--out",
         &d.path("sim.csv"),
     ]);
     assert_eq!(code, Some(0), "{stderr}");
-    assert!(fs::read_to_string(&traj).unwrap().starts_with("t_s,knee_flexion_deg"));
+    assert!(fs::read_to_string(&traj)
+        .unwrap()
+        .starts_with("t_s,knee_flexion_deg"));
 }
 
 #[test]
@@ -73,16 +101,31 @@ fn bad_input_fails_with_a_message_and_writes_nothing() {
     let d = Scratch::new("bad");
     let out = d.path("p.json");
     for (args, needle) in [
-        (vec!["--strategy", "tracking", "--duration", "0"], "duration_s = 0"),
-        (vec!["--strategy", "tracking", "--weights", "1,2"], "weights '1,2'"),
-        (vec!["--strategy", "point-to-point", "--target-deg", "90"], "no movement"),
-        (vec!["--strategy", "tracking", "--samples", "0"], "n_samples = 0"),
+        (
+            vec!["--strategy", "tracking", "--duration", "0"],
+            "duration_s = 0",
+        ),
+        (
+            vec!["--strategy", "tracking", "--weights", "1,2"],
+            "weights '1,2'",
+        ),
+        (
+            vec!["--strategy", "point-to-point", "--target-deg", "90"],
+            "no movement",
+        ),
+        (
+            vec!["--strategy", "tracking", "--samples", "0"],
+            "n_samples = 0",
+        ),
     ] {
         let mut a = vec!["synthesize", "--quiet", "--out", &out];
         a.extend(args);
         let (code, _, stderr) = run(&a);
         assert_eq!(code, Some(1), "{a:?}: {stderr}");
-        assert!(stderr.starts_with("Error: ") && stderr.contains(needle), "{a:?}: {stderr}");
+        assert!(
+            stderr.starts_with("Error: ") && stderr.contains(needle),
+            "{a:?}: {stderr}"
+        );
         assert!(!stderr.contains("panicked"));
         assert!(d.entries().is_empty(), "{:?}", d.entries());
     }
@@ -95,11 +138,24 @@ fn an_unreachable_target_is_reported_and_no_pattern_is_written() {
     let d = Scratch::new("unreachable");
     let (out, report) = (d.path("p.json"), d.path("r.json"));
     let (code, _, stderr) = run(&[
-        "synthesize", "--quiet", "--strategy", "point-to-point", "--target-deg", "10",
-        "--max-iterations", "15", "--out", &out, "--report", &report,
+        "synthesize",
+        "--quiet",
+        "--strategy",
+        "point-to-point",
+        "--target-deg",
+        "10",
+        "--max-iterations",
+        "15",
+        "--out",
+        &out,
+        "--report",
+        &report,
     ]);
     assert_eq!(code, Some(1), "{stderr}");
-    assert!(stderr.contains("ended with status") && stderr.contains("no pattern written"), "{stderr}");
+    assert!(
+        stderr.contains("ended with status") && stderr.contains("no pattern written"),
+        "{stderr}"
+    );
     assert_eq!(d.entries(), vec!["r.json".to_string()]);
     let r: serde_json::Value = serde_json::from_str(&fs::read_to_string(&report).unwrap()).unwrap();
     assert_ne!(r["status"], "converged");

@@ -1,10 +1,8 @@
 //! Pattern synthesis (paper 1's strategies) for Python: `synthesize` and
 //! `SynthesisCost` (the same cost, evaluated without derivatives, for baselines).
 
-use myostim_host::synthesis::{
-    self, CostFunction, Strategy, Synthesis, SynthesisOptions, Weights,
-};
-use numpy::{PyArray1, PyArrayLike1, AllowTypeChange};
+use myostim_host::synthesis::{self, CostFunction, Strategy, Synthesis, SynthesisOptions, Weights};
+use numpy::{AllowTypeChange, PyArray1, PyArrayLike1};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -21,7 +19,11 @@ fn weights(obj: &Bound<'_, PyAny>) -> PyResult<Weights> {
             "weights must be 'weighting1', 'weighting2' or (w_err, w_q, w_h)".into(),
         ))
     })?;
-    let text = v.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(",");
+    let text = v
+        .iter()
+        .map(|x| x.to_string())
+        .collect::<Vec<_>>()
+        .join(",");
     Weights::parse(&text).map_err(to_py)
 }
 
@@ -81,9 +83,15 @@ fn result<'py>(py: Python<'py>, s: Synthesis) -> PyResult<Bound<'py, PyDict>> {
     )?;
     out.set_item("criteria", crit)?;
     let pw = PyDict::new(py);
-    pw.set_item("quadriceps", PyArray1::from_slice(py, &s.pulse_widths_us[0]))?;
+    pw.set_item(
+        "quadriceps",
+        PyArray1::from_slice(py, &s.pulse_widths_us[0]),
+    )?;
     if !s.pulse_widths_us[1].is_empty() {
-        pw.set_item("hamstrings", PyArray1::from_slice(py, &s.pulse_widths_us[1]))?;
+        pw.set_item(
+            "hamstrings",
+            PyArray1::from_slice(py, &s.pulse_widths_us[1]),
+        )?;
     }
     out.set_item("pulse_width_us", pw)?;
     let sup = PyDict::new(py);
@@ -112,7 +120,14 @@ fn synthesize<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let default_w = "weighting1".into_pyobject(py)?.into_any();
     let w = weights.unwrap_or(&default_w);
-    let o = options(strategy, w, n_samples, duration_s, target_deg, max_iterations)?;
+    let o = options(
+        strategy,
+        w,
+        n_samples,
+        duration_s,
+        target_deg,
+        max_iterations,
+    )?;
     let params = model.params;
     let s = py
         .detach(|| synthesis::synthesize(&params, &o, &mut |_| {}))
@@ -181,7 +196,11 @@ impl SynthesisCost {
     }
 
     /// The cost at pulse widths `pw_us` (µs).
-    fn __call__(&self, py: Python<'_>, pw_us: PyArrayLike1<'_, f64, AllowTypeChange>) -> PyResult<f64> {
+    fn __call__(
+        &self,
+        py: Python<'_>,
+        pw_us: PyArrayLike1<'_, f64, AllowTypeChange>,
+    ) -> PyResult<f64> {
         let v = pw_us.as_array().to_vec();
         py.detach(|| self.inner.cost(&v)).map_err(to_py)
     }

@@ -28,7 +28,12 @@ fn options(strategy: Strategy, weights: Weights) -> SynthesisOptions {
 }
 
 fn run(strategy: Strategy, weights: Weights) -> Synthesis {
-    synthesize(&KneeParams::default(), &options(strategy, weights), &mut |_| {}).unwrap()
+    synthesize(
+        &KneeParams::default(),
+        &options(strategy, weights),
+        &mut |_| {},
+    )
+    .unwrap()
 }
 
 fn cached(slot: &'static OnceLock<Synthesis>, s: Strategy, w: Weights) -> &'static Synthesis {
@@ -187,9 +192,17 @@ fn point_to_point_has_the_lowest_effort_at_comparable_joint_energy() {
     for s in [tracking(), optimal_trajectory()] {
         let t = &s.criteria;
         let name = s.strategy.name();
-        assert!(p.e_mus < 0.5 * t.e_mus, "{name}: E_mus {} vs {}", p.e_mus, t.e_mus);
+        assert!(
+            p.e_mus < 0.5 * t.e_mus,
+            "{name}: E_mus {} vs {}",
+            p.e_mus,
+            t.e_mus
+        );
         let ratio = p.e_art_w / t.e_art_w;
-        assert!((1.0 / 1.5..=1.5).contains(&ratio), "{name}: E_art ratio {ratio}");
+        assert!(
+            (1.0 / 1.5..=1.5).contains(&ratio),
+            "{name}: E_art ratio {ratio}"
+        );
         assert!(p.mean_r_co <= t.mean_r_co + 1e-12, "{name}");
     }
 }
@@ -244,7 +257,10 @@ fn bad_input_is_a_clear_error() {
     });
     assert!(e.contains("contradictory constraints"), "{e}");
     let e = err(&|o| o.task.final_velocity_deg_s = 10.0);
-    assert!(e.contains("contradictory constraints") && e.contains("direction"), "{e}");
+    assert!(
+        e.contains("contradictory constraints") && e.contains("direction"),
+        "{e}"
+    );
     let e = err(&|o| o.task.final_angle_deg = 90.0);
     assert!(e.contains("no movement"), "{e}");
     let e = err(&|o| o.n_samples = 0);
@@ -257,5 +273,8 @@ fn bad_input_is_a_clear_error() {
     assert!(e.contains("w_q = -1"), "{e}");
     assert!(Weights::parse("1,2").is_err());
     assert_eq!(Weights::parse("1, 10, 10").unwrap(), WEIGHTING2);
-    assert!(Strategy::parse("zigzag").unwrap_err().to_string().contains("tracking"));
+    assert!(Strategy::parse("zigzag")
+        .unwrap_err()
+        .to_string()
+        .contains("tracking"));
 }

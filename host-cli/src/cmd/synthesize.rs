@@ -120,7 +120,16 @@ pub fn table(reports: &[PathBuf]) -> Result<()> {
     let norm = |x: f64, m: f64| if m > 0.0 { x / m } else { 0.0 };
     println!(
         "{:<20} {:<10} {:>9} {:>8} {:>7} {:>8} {:>9} {:>9} {:>9} {:>9}",
-        "strategy", "status", "E_art/W", "E_art n", "E_mus", "E_mus n", "mean R_co", "max R_co", "NRMSD/%", "final/deg"
+        "strategy",
+        "status",
+        "E_art/W",
+        "E_art n",
+        "E_mus",
+        "E_mus n",
+        "mean R_co",
+        "max R_co",
+        "NRMSD/%",
+        "final/deg"
     );
     for r in &rows {
         println!(

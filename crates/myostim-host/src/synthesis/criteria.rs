@@ -78,7 +78,10 @@ pub fn criteria(traj: &Trajectory, reference: Option<&Reference>) -> Criteria {
         let net = traj.hamstrings.torque_n_m[i] - traj.quadriceps.torque_n_m[i];
         let w = traj.knee_velocity_deg_s[i].to_radians();
         e_art += (net * w).abs() * dt;
-        let (aq, ah) = (traj.quadriceps.recruitment[i], traj.hamstrings.recruitment[i]);
+        let (aq, ah) = (
+            traj.quadriceps.recruitment[i],
+            traj.hamstrings.recruitment[i],
+        );
         e_mus += (aq * aq + ah * ah) * dt;
         r_sum += rco[i] * dt;
     }
@@ -95,7 +98,14 @@ pub fn criteria(traj: &Trajectory, reference: Option<&Reference>) -> Criteria {
             }
             let rms = (se / n as f64).sqrt();
             let span = (hi - lo).abs();
-            (Some(if span > 0.0 { rms / span * 100.0 } else { f64::NAN }), Some(rms))
+            (
+                Some(if span > 0.0 {
+                    rms / span * 100.0
+                } else {
+                    f64::NAN
+                }),
+                Some(rms),
+            )
         }
         _ => (None, None),
     };

@@ -217,8 +217,16 @@ mod tests {
             assert!((r.v - f(x, y)).abs() < 1e-14);
             let dx = fd(|x| f(x, y), x);
             let dy = fd(|y| f(x, y), y);
-            assert!((r.d[0] - dx).abs() < 1e-7 * dx.abs().max(1.0), "{} {dx}", r.d[0]);
-            assert!((r.d[1] - dy).abs() < 1e-7 * dy.abs().max(1.0), "{} {dy}", r.d[1]);
+            assert!(
+                (r.d[0] - dx).abs() < 1e-7 * dx.abs().max(1.0),
+                "{} {dx}",
+                r.d[0]
+            );
+            assert!(
+                (r.d[1] - dy).abs() < 1e-7 * dy.abs().max(1.0),
+                "{} {dy}",
+                r.d[1]
+            );
         }
     }
 
@@ -228,6 +236,10 @@ mod tests {
         let b = D::constant(1.0);
         assert!(a == b);
         assert!(D::constant(0.5) < a);
-        assert!(!D { v: 1.0, d: [f64::NAN, 0.0] }.is_finite());
+        assert!(!D {
+            v: 1.0,
+            d: [f64::NAN, 0.0]
+        }
+        .is_finite());
     }
 }

@@ -367,7 +367,10 @@ fn check(params: &KneeParams<f64>, o: &SynthesisOptions) -> Result<()> {
         ));
     }
     if !o.amplitude_ma.is_finite() || o.amplitude_ma <= 0.0 {
-        return bad(format!("amplitude_mA = {}: must be above 0", o.amplitude_ma));
+        return bad(format!(
+            "amplitude_mA = {}: must be above 0",
+            o.amplitude_ma
+        ));
     }
     if !o.initial_fraction.is_finite() || !(0.0..=1.0).contains(&o.initial_fraction) {
         return bad(format!(
@@ -449,10 +452,8 @@ fn check(params: &KneeParams<f64>, o: &SynthesisOptions) -> Result<()> {
 
 fn angle_bounds(t: &Task, rest: f64) -> (f64, f64) {
     (
-        t.min_angle_deg
-            .unwrap_or(rest.min(t.final_angle_deg) - 5.0),
-        t.max_angle_deg
-            .unwrap_or(rest.max(t.final_angle_deg) + 5.0),
+        t.min_angle_deg.unwrap_or(rest.min(t.final_angle_deg) - 5.0),
+        t.max_angle_deg.unwrap_or(rest.max(t.final_angle_deg) + 5.0),
     )
 }
 
@@ -604,81 +605,81 @@ pub struct CostFunction {
 impl CostFunction {
     /// Checks the options and sets up the problem.
     pub fn new(params: &KneeParams<f64>, options: &SynthesisOptions) -> Result<Self> {
-    params.validate().map_err(|error| Error::ModelValue {
-        origin: None,
-        error,
-    })?;
-    check(params, options)?;
-    let o = options;
-    let pw_max_us = pw_max(params, o)?;
-    let duration_us = myostim_core::units::Micros::from_seconds(o.duration_s)
-        .map(|m| m.0)
-        .unwrap_or(0);
-    let step_us = 1000u64;
-    let grid_steps = o.grid_ms;
-    let plant = Plant {
-        params: *params,
-        n: o.n_samples,
-        hamstrings: o.strategy.uses_hamstrings(),
-        duration_us,
-        pw_max_us,
-        amplitude_ma: o.amplitude_ma,
-        frequency_hz: o.frequency_hz,
-        step_us,
-        grid_steps,
-        off: Vec::new(),
-    };
-    let m = plant.m();
-    let rest = params.joint.rest_angle.to_degrees();
-    let t = &o.task;
-    // The grid times of the simulation's output (as the solver sees them).
-    let x0 = vec![o.initial_fraction.max(LOWER); m];
-    let grid_t = plant.outputs(&x0)?.t_s;
-    let mut energy_optimal = None;
-    let reference_fn = |times: &[f64]| -> Result<Option<Reference>> {
-        Ok(match o.strategy {
-            Strategy::Tracking => Some(reference::quintic_reference(
-                times,
-                o.duration_s,
-                rest,
-                t.final_angle_deg,
-            )),
-            Strategy::OptimalTrajectory => None,
-            Strategy::PointToPoint => None,
-            Strategy::QuadTracking => Some(reference::repetitive(
-                times,
-                o.duration_s,
-                rest,
-                o.repetitive.peak_angle_deg,
-                o.repetitive.cycles,
-            )),
-        })
-    };
-    let mut grid_ref = reference_fn(&grid_t)?;
-    if o.strategy == Strategy::OptimalTrajectory {
-        let e = EnergyOptimal::solve(&params.joint, o.duration_s, rest, t.final_angle_deg)?;
-        grid_ref = Some(e.reference(&grid_t, o.duration_s, rest, t.final_angle_deg));
-        energy_optimal = Some(e);
-    }
-    let constraints = (o.strategy == Strategy::PointToPoint).then(|| {
-        let (lo, hi) = angle_bounds(t, rest);
-        PointConstraints {
-            final_angle: t.final_angle_deg,
-            final_velocity: t.final_velocity_deg_s,
-            min_angle: lo,
-            max_angle: hi,
-            max_speed: t.max_speed_deg_s,
-            direction: (t.final_angle_deg - rest).signum(),
-            tol_a: t.angle_tolerance_deg,
-            tol_v: t.velocity_tolerance_deg_s,
+        params.validate().map_err(|error| Error::ModelValue {
+            origin: None,
+            error,
+        })?;
+        check(params, options)?;
+        let o = options;
+        let pw_max_us = pw_max(params, o)?;
+        let duration_us = myostim_core::units::Micros::from_seconds(o.duration_s)
+            .map(|m| m.0)
+            .unwrap_or(0);
+        let step_us = 1000u64;
+        let grid_steps = o.grid_ms;
+        let plant = Plant {
+            params: *params,
+            n: o.n_samples,
+            hamstrings: o.strategy.uses_hamstrings(),
+            duration_us,
+            pw_max_us,
+            amplitude_ma: o.amplitude_ma,
+            frequency_hz: o.frequency_hz,
+            step_us,
+            grid_steps,
+            off: Vec::new(),
+        };
+        let m = plant.m();
+        let rest = params.joint.rest_angle.to_degrees();
+        let t = &o.task;
+        // The grid times of the simulation's output (as the solver sees them).
+        let x0 = vec![o.initial_fraction.max(LOWER); m];
+        let grid_t = plant.outputs(&x0)?.t_s;
+        let mut energy_optimal = None;
+        let reference_fn = |times: &[f64]| -> Result<Option<Reference>> {
+            Ok(match o.strategy {
+                Strategy::Tracking => Some(reference::quintic_reference(
+                    times,
+                    o.duration_s,
+                    rest,
+                    t.final_angle_deg,
+                )),
+                Strategy::OptimalTrajectory => None,
+                Strategy::PointToPoint => None,
+                Strategy::QuadTracking => Some(reference::repetitive(
+                    times,
+                    o.duration_s,
+                    rest,
+                    o.repetitive.peak_angle_deg,
+                    o.repetitive.cycles,
+                )),
+            })
+        };
+        let mut grid_ref = reference_fn(&grid_t)?;
+        if o.strategy == Strategy::OptimalTrajectory {
+            let e = EnergyOptimal::solve(&params.joint, o.duration_s, rest, t.final_angle_deg)?;
+            grid_ref = Some(e.reference(&grid_t, o.duration_s, rest, t.final_angle_deg));
+            energy_optimal = Some(e);
         }
-    });
-    let problem = Synth {
-        plant,
-        reference: grid_ref.as_ref().map(|r| r.angle_deg.clone()),
-        weights: o.weights,
-        constraints,
-    };
+        let constraints = (o.strategy == Strategy::PointToPoint).then(|| {
+            let (lo, hi) = angle_bounds(t, rest);
+            PointConstraints {
+                final_angle: t.final_angle_deg,
+                final_velocity: t.final_velocity_deg_s,
+                min_angle: lo,
+                max_angle: hi,
+                max_speed: t.max_speed_deg_s,
+                direction: (t.final_angle_deg - rest).signum(),
+                tol_a: t.angle_tolerance_deg,
+                tol_v: t.velocity_tolerance_deg_s,
+            }
+        });
+        let problem = Synth {
+            plant,
+            reference: grid_ref.as_ref().map(|r| r.angle_deg.clone()),
+            weights: o.weights,
+            constraints,
+        };
         Ok(CostFunction {
             problem,
             x0,
@@ -866,12 +867,7 @@ pub fn synthesize(
 
     let trajectory = simulate_knee(params, &pattern, o.duration_s, &SimOptions::default())?;
     let reference = match (&energy_optimal, o.strategy) {
-        (Some(e), _) => Some(e.reference(
-            &trajectory.t_s,
-            o.duration_s,
-            rest,
-            t.final_angle_deg,
-        )),
+        (Some(e), _) => Some(e.reference(&trajectory.t_s, o.duration_s, rest, t.final_angle_deg)),
         _ => reference_fn(&trajectory.t_s),
     };
     let crit = criteria::criteria(&trajectory, reference.as_ref());

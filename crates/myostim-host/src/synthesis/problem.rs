@@ -158,7 +158,9 @@ impl Plant {
         let free: Vec<usize> = (0..m).filter(|&i| !self.is_off(i)).collect();
         let mut start = 0;
         loop {
-            let chunk: &[usize] = free.get(start..(start + CHUNK).min(free.len())).unwrap_or(&[]);
+            let chunk: &[usize] = free
+                .get(start..(start + CHUNK).min(free.len()))
+                .unwrap_or(&[]);
             if chunk.is_empty() && !first {
                 break;
             }

@@ -148,8 +148,8 @@ fn shape(tau: f64, j: usize) -> (f64, f64, f64) {
     let tp = |e: i32| if e < 0 { 0.0 } else { tau.powi(e) };
     let g = tp(p) * u * u * u;
     let dg = pf * tp(p - 1) * u * u * u - 3.0 * tp(p) * u * u;
-    let ddg = pf * (pf - 1.0) * tp(p - 2) * u * u * u - 6.0 * pf * tp(p - 1) * u * u
-        + 6.0 * tp(p) * u;
+    let ddg =
+        pf * (pf - 1.0) * tp(p - 2) * u * u * u - 6.0 * pf * tp(p - 1) * u * u + 6.0 * tp(p) * u;
     (g, dg, ddg)
 }
 
@@ -261,8 +261,11 @@ impl EnergyOptimal {
                     .collect();
                 for sign in [1.0, -1.0] {
                     // sign·(∇P·δ) − t_k ≤ −sign·P
-                    let mut row: Vec<(usize, f64)> =
-                        grad.iter().enumerate().map(|(j, g)| (j, sign * g)).collect();
+                    let mut row: Vec<(usize, f64)> = grad
+                        .iter()
+                        .enumerate()
+                        .map(|(j, g)| (j, sign * g))
+                        .collect();
                     row.push((SHAPE_TERMS + k, -1.0));
                     rows.push((row, -sign * p));
                 }
@@ -310,10 +313,19 @@ impl EnergyOptimal {
     }
 
     /// The trajectory sampled at `times`.
-    pub fn reference(&self, times: &[f64], duration_s: f64, from_deg: f64, to_deg: f64) -> Reference {
+    pub fn reference(
+        &self,
+        times: &[f64],
+        duration_s: f64,
+        from_deg: f64,
+        to_deg: f64,
+    ) -> Reference {
         let mut r = Reference::default();
         for &t in times {
-            r.push(t, shaped(t, duration_s, from_deg, to_deg, &self.coefficients).0);
+            r.push(
+                t,
+                shaped(t, duration_s, from_deg, to_deg, &self.coefficients).0,
+            );
         }
         r
     }

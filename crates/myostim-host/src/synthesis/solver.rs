@@ -373,7 +373,10 @@ fn qp_step(
     // q: 2·Jᵀr on d, ρ on the slacks.
     let mut q = vec![rho; nv];
     for (qa, a) in q.iter_mut().zip(0..m) {
-        *qa = 2.0 * (0..lin.r.len()).map(|i| lin.jr[i * m + a] * lin.r[i]).sum::<f64>();
+        *qa = 2.0
+            * (0..lin.r.len())
+                .map(|i| lin.jr[i * m + a] * lin.r[i])
+                .sum::<f64>();
     }
     // Rows: equalities (zero cone), then inequalities, slack signs and the box
     // (non-negative cone): A·z + s = b.
@@ -429,9 +432,7 @@ fn qp_step(
         .map_err(|e| Error::Synthesis(format!("QP setup: {e}")))?;
     solver.solve();
     match solver.solution.status {
-        SolverStatus::Solved | SolverStatus::AlmostSolved => {
-            Ok(solver.solution.x[..m].to_vec())
-        }
+        SolverStatus::Solved | SolverStatus::AlmostSolved => Ok(solver.solution.x[..m].to_vec()),
         s => Err(Error::Synthesis(format!("QP ended with status {s:?}"))),
     }
 }
@@ -475,12 +476,20 @@ mod tests {
             &[-1.2, 1.0],
             &[-5.0; 2],
             &[5.0; 2],
-            &Settings { max_radius: 5.0, max_iterations: 200, tolerance: 1e-14, ..Default::default() },
+            &Settings {
+                max_radius: 5.0,
+                max_iterations: 200,
+                tolerance: 1e-14,
+                ..Default::default()
+            },
             &mut |_| {},
         )
         .unwrap();
         assert_eq!(s.status, Status::Converged, "{s:?}");
-        assert!((s.x[0] - 1.0).abs() < 1e-5 && (s.x[1] - 1.0).abs() < 1e-5, "{s:?}");
+        assert!(
+            (s.x[0] - 1.0).abs() < 1e-5 && (s.x[1] - 1.0).abs() < 1e-5,
+            "{s:?}"
+        );
     }
 
     #[test]
@@ -490,7 +499,12 @@ mod tests {
             &[-1.2, 0.5],
             &[-5.0, -5.0],
             &[5.0, 0.8],
-            &Settings { max_radius: 5.0, max_iterations: 200, initial_penalty: 1.0, ..Default::default() },
+            &Settings {
+                max_radius: 5.0,
+                max_iterations: 200,
+                initial_penalty: 1.0,
+                ..Default::default()
+            },
             &mut |_| {},
         )
         .unwrap();
@@ -522,8 +536,15 @@ mod tests {
 
     #[test]
     fn contradictory_constraints_end_as_infeasible() {
-        let s = solve(&Contradiction, &[0.0], &[-5.0], &[5.0], &Settings::default(), &mut |_| {})
-            .unwrap();
+        let s = solve(
+            &Contradiction,
+            &[0.0],
+            &[-5.0],
+            &[5.0],
+            &Settings::default(),
+            &mut |_| {},
+        )
+        .unwrap();
         assert_eq!(s.status, Status::Infeasible, "{s:?}");
         assert!(s.violation > 1.0);
     }
