@@ -73,7 +73,7 @@ pub fn criteria(traj: &Trajectory, reference: Option<&Reference>) -> Criteria {
     let mut e_art = 0.0;
     let mut e_mus = 0.0;
     let mut r_sum = 0.0;
-    for i in 0..n.saturating_sub(1) {
+    for (i, r) in rco.iter().enumerate().take(n.saturating_sub(1)) {
         let dt = traj.t_s[i + 1] - traj.t_s[i];
         let net = traj.hamstrings.torque_n_m[i] - traj.quadriceps.torque_n_m[i];
         let w = traj.knee_velocity_deg_s[i].to_radians();
@@ -83,7 +83,7 @@ pub fn criteria(traj: &Trajectory, reference: Option<&Reference>) -> Criteria {
             traj.hamstrings.recruitment[i],
         );
         e_mus += (aq * aq + ah * ah) * dt;
-        r_sum += rco[i] * dt;
+        r_sum += r * dt;
     }
     let per = |x: f64| if t_end > 0.0 { x / t_end } else { 0.0 };
     let (nrmsd, rms) = match reference {
@@ -161,10 +161,12 @@ mod tests {
     #[test]
     fn criteria_of_a_hand_made_trajectory() {
         // Two rows 1 s apart; values of the first row held over the interval.
-        let mut t = Trajectory::default();
-        t.t_s = vec![0.0, 1.0];
-        t.knee_flexion_deg = vec![90.0, 80.0];
-        t.knee_velocity_deg_s = vec![-(1.0f64).to_degrees(), 0.0];
+        let mut t = Trajectory {
+            t_s: vec![0.0, 1.0],
+            knee_flexion_deg: vec![90.0, 80.0],
+            knee_velocity_deg_s: vec![-(1.0f64).to_degrees(), 0.0],
+            ..Default::default()
+        };
         t.quadriceps.torque_n_m = vec![3.0, 0.0];
         t.hamstrings.torque_n_m = vec![1.0, 0.0];
         t.quadriceps.recruitment = vec![0.5, 0.0];

@@ -22,8 +22,8 @@
 //!
 //! Eq. 14 (strategy 3), angles in degrees: final angle and velocity equal to the target
 //! (within `angle_tolerance_deg` and `velocity_tolerance_deg_s`), `θmin ≤ θ ≤ θmax`,
-//! `|θ̇| ≤ θ̇max` and one direction of motion (`θ̇·sign(θf − θi) ≥ 0`) at every grid
-//! instant.
+//! `|θ̇| ≤ θ̇max` and one direction of motion (`θ̇·sign(θf − θi) ≥ 0`) every 50 ms
+//! (every fifth grid instant); the verified 1 ms trajectory is checked at every row.
 //!
 //! The solver ([`solver`]) is a Gauss–Newton ℓ1-penalty SQP with a trust region whose
 //! QPs Clarabel solves, fed by exact derivatives of the fixed-step simulation (dual
@@ -325,6 +325,8 @@ pub struct Synthesis {
     pub violation: f64,
     /// Simulations run: (with derivatives, without).
     pub evaluations: (usize, usize),
+    /// Wall time in Clarabel's QPs (s), of the whole synthesis.
+    pub qp_seconds: f64,
     /// The pulse widths per sample (µs): quadriceps, then hamstrings (empty when not
     /// stimulated).
     pub pulse_widths_us: [Vec<f64>; 2],
@@ -571,7 +573,8 @@ impl solver::Problem for Synth {
                 l.jh.extend(grad(&o.d_angle, last, 1.0 / c.tol_a));
                 l.jh.extend(grad(&o.d_velocity, last, 1.0 / c.tol_v));
             }
-            for k in 1..rows {
+            // Path constraints every PATH_STRIDE grid rows (and at the last one).
+            for k in (1..rows).filter(|k| k % PATH_STRIDE == 0 || *k == rows - 1) {
                 let (a, v) = (o.angle_deg[k], o.velocity_deg_s[k]);
                 l.g.push((c.min_angle - a) / c.tol_a);
                 l.g.push((a - c.max_angle) / c.tol_a);
@@ -776,6 +779,7 @@ pub fn synthesize(
     // until the set of samples off no longer grows (at most three rounds).
     let mut iterations = sol.iterations;
     let mut evaluations = sol.evaluations;
+    let mut qp_seconds = sol.qp_seconds;
     for _ in 0..3 {
         let off: Vec<bool> = sol
             .x
@@ -815,6 +819,7 @@ pub fn synthesize(
         iterations += sol.iterations;
         evaluations.0 += sol.evaluations.0;
         evaluations.1 += sol.evaluations.1;
+        qp_seconds += sol.qp_seconds;
     }
 
     // The pattern, with whole-µs widths as the supervisor delivers them.
@@ -893,6 +898,7 @@ pub fn synthesize(
         cost: sol.cost,
         violation: sol.violation,
         evaluations,
+        qp_seconds,
         pulse_widths_us: widths,
         pw_max_us,
         history,
@@ -901,6 +907,11 @@ pub fn synthesize(
         energy_optimal,
     })
 }
+
+/// Strategy 3's path constraints are imposed every this many grid rows (the default
+/// 10 ms grid: every 50 ms). Each row is dense in the widths, so the QP's cost grows
+/// with their number; the verified 1 ms trajectory is checked at every row.
+const PATH_STRIDE: usize = 5;
 
 /// The optimiser's lower bound on x: a pulse of 4·10⁻⁴ µs at PWmax = 420 µs. The
 /// simulation treats a width of exactly 0 as no pulse (a jump in the model), so the
@@ -918,6 +929,7 @@ impl Synthesis {
             "cost": self.cost,
             "constraint_violation_tolerances": self.violation,
             "simulations": {"with_derivatives": self.evaluations.0, "values_only": self.evaluations.1},
+            "qp_seconds": self.qp_seconds,
             "criteria": self.criteria.to_json(),
             "end_conditions_met": self.end_conditions_met,
             "pulse_width_max_us": self.pw_max_us,

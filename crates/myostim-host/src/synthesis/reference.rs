@@ -153,6 +153,9 @@ fn shape(tau: f64, j: usize) -> (f64, f64, f64) {
     (g, dg, ddg)
 }
 
+/// Angle (°), velocity (°/s), acceleration (°/s²).
+type State = (f64, f64, f64);
+
 /// The trajectory with shape coefficients `c`: (angle °, °/s, °/s²) and the partials
 /// of each with respect to `c`.
 fn shaped(
@@ -161,7 +164,7 @@ fn shaped(
     from_deg: f64,
     to_deg: f64,
     c: &[f64; SHAPE_TERMS],
-) -> ((f64, f64, f64), [(f64, f64, f64); SHAPE_TERMS]) {
+) -> (State, [State; SHAPE_TERMS]) {
     let tau = (t_s / duration_s).clamp(0.0, 1.0);
     let (s, ds, dds) = s5(tau);
     let span = to_deg - from_deg;

@@ -171,6 +171,8 @@ pub struct Solution {
     pub violation: f64,
     /// Problem evaluations with Jacobians, and without.
     pub evaluations: (usize, usize),
+    /// Wall time spent setting up and solving the QPs (s).
+    pub qp_seconds: f64,
 }
 
 /// Solves from `x0` within `lo ≤ x ≤ hi`, calling `progress` after each iteration.
@@ -205,10 +207,14 @@ pub fn solve(
     let mut status = Status::MaxIterations;
     let mut iterations = 0;
     let mut qp_failures = 0;
+    let mut qp_seconds = 0.0;
     for it in 1..=settings.max_iterations {
         iterations = it;
         let merit = lin.merit(rho);
-        let step = match qp_step(&lin, &x, lo, hi, radius, rho, m) {
+        let qp_started = std::time::Instant::now();
+        let qp = qp_step(&lin, &x, lo, hi, radius, rho, m);
+        qp_seconds += qp_started.elapsed().as_secs_f64();
+        let step = match qp {
             Ok(d) => {
                 qp_failures = 0;
                 d
@@ -296,6 +302,7 @@ pub fn solve(
         status,
         iterations,
         evaluations: evals,
+        qp_seconds,
     })
 }
 
