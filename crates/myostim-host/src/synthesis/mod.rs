@@ -639,26 +639,7 @@ impl CostFunction {
         let x0 = vec![o.initial_fraction.max(LOWER); m];
         let grid_t = plant.outputs(&x0)?.t_s;
         let mut energy_optimal = None;
-        let reference_fn = |times: &[f64]| -> Result<Option<Reference>> {
-            Ok(match o.strategy {
-                Strategy::Tracking => Some(reference::quintic_reference(
-                    times,
-                    o.duration_s,
-                    rest,
-                    t.final_angle_deg,
-                )),
-                Strategy::OptimalTrajectory => None,
-                Strategy::PointToPoint => None,
-                Strategy::QuadTracking => Some(reference::repetitive(
-                    times,
-                    o.duration_s,
-                    rest,
-                    o.repetitive.peak_angle_deg,
-                    o.repetitive.cycles,
-                )),
-            })
-        };
-        let mut grid_ref = reference_fn(&grid_t)?;
+        let mut grid_ref = fixed_reference(o, rest, &grid_t);
         if o.strategy == Strategy::OptimalTrajectory {
             let e = EnergyOptimal::solve(&params.joint, o.duration_s, rest, t.final_angle_deg)?;
             grid_ref = Some(e.reference(&grid_t, o.duration_s, rest, t.final_angle_deg));
@@ -731,6 +712,27 @@ impl CostFunction {
     }
 }
 
+/// The reference of strategy 1 (the quintic) or of quad-tracking (the repetitive one)
+/// at `times`; `None` for the others (strategy 2's comes from [`EnergyOptimal`]).
+fn fixed_reference(o: &SynthesisOptions, rest_deg: f64, times: &[f64]) -> Option<Reference> {
+    match o.strategy {
+        Strategy::Tracking => Some(reference::quintic_reference(
+            times,
+            o.duration_s,
+            rest_deg,
+            o.task.final_angle_deg,
+        )),
+        Strategy::QuadTracking => Some(reference::repetitive(
+            times,
+            o.duration_s,
+            rest_deg,
+            o.repetitive.peak_angle_deg,
+            o.repetitive.cycles,
+        )),
+        Strategy::OptimalTrajectory | Strategy::PointToPoint => None,
+    }
+}
+
 /// Runs a synthesis: `progress` is called after every solver iteration.
 pub fn synthesize(
     params: &KneeParams<f64>,
@@ -749,24 +751,6 @@ pub fn synthesize(
     let m = problem.plant.m();
     let t = &o.task;
     let constraints = problem.constraints;
-    let reference_fn = |times: &[f64]| -> Option<Reference> {
-        match o.strategy {
-            Strategy::Tracking => Some(reference::quintic_reference(
-                times,
-                o.duration_s,
-                rest,
-                t.final_angle_deg,
-            )),
-            Strategy::QuadTracking => Some(reference::repetitive(
-                times,
-                o.duration_s,
-                rest,
-                o.repetitive.peak_angle_deg,
-                o.repetitive.cycles,
-            )),
-            _ => None,
-        }
-    };
     let mut lo = vec![LOWER; m];
     let mut hi = vec![1.0; m];
     let mut history = Vec::new();
@@ -873,7 +857,7 @@ pub fn synthesize(
     let trajectory = simulate_knee(params, &pattern, o.duration_s, &SimOptions::default())?;
     let reference = match (&energy_optimal, o.strategy) {
         (Some(e), _) => Some(e.reference(&trajectory.t_s, o.duration_s, rest, t.final_angle_deg)),
-        _ => reference_fn(&trajectory.t_s),
+        _ => fixed_reference(o, rest, &trajectory.t_s),
     };
     let crit = criteria::criteria(&trajectory, reference.as_ref());
     let end_conditions_met = constraints.map(|c| {
