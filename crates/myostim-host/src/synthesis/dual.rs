@@ -11,6 +11,11 @@
 //!
 //! `|x|` at exactly 0 and the kinks of `max`/`min` get the derivative of the branch the
 //! code takes (a subgradient); the simulation only meets them on sets of measure zero.
+//!
+//! A dual also knows whether its derivatives can be non-zero: operations on constants
+//! then cost what `f64` costs. In the simulation everything is constant until the
+//! first pulse of a seeded sample, so a run seeded with late samples is cheap until
+//! they start.
 
 use core::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
 
@@ -23,13 +28,19 @@ pub struct Dual<const K: usize> {
     pub v: f64,
     /// The partial derivatives with respect to the `K` seeded inputs.
     pub d: [f64; K],
+    /// False when every derivative is known to be 0.
+    nz: bool,
 }
 
 impl<const K: usize> Dual<K> {
     /// A constant (all derivatives 0).
     #[inline]
     pub fn constant(v: f64) -> Self {
-        Dual { v, d: [0.0; K] }
+        Dual {
+            v,
+            d: [0.0; K],
+            nz: false,
+        }
     }
 
     /// An input: value `v`, derivative 1 with respect to input `i` (`i < K`; an `i` out
@@ -37,20 +48,30 @@ impl<const K: usize> Dual<K> {
     #[inline]
     pub fn variable(v: f64, i: usize) -> Self {
         let mut d = [0.0; K];
-        if let Some(x) = d.get_mut(i) {
-            *x = 1.0;
-        }
-        Dual { v, d }
+        let nz = match d.get_mut(i) {
+            Some(x) => {
+                *x = 1.0;
+                true
+            }
+            None => false,
+        };
+        Dual { v, d, nz }
     }
 
     /// `f(v)` with derivative `df = f'(v)`.
     #[inline]
     fn chain(self, f: f64, df: f64) -> Self {
         let mut d = self.d;
-        for x in &mut d {
-            *x *= df;
+        if self.nz {
+            for x in &mut d {
+                *x *= df;
+            }
         }
-        Dual { v: f, d }
+        Dual {
+            v: f,
+            d,
+            nz: self.nz,
+        }
     }
 }
 
@@ -73,8 +94,15 @@ impl<const K: usize> Add for Dual<K> {
     #[inline]
     fn add(mut self, o: Self) -> Self {
         self.v += o.v;
-        for (a, b) in self.d.iter_mut().zip(o.d) {
-            *a += b;
+        if o.nz {
+            if self.nz {
+                for (a, b) in self.d.iter_mut().zip(o.d) {
+                    *a += b;
+                }
+            } else {
+                self.d = o.d;
+                self.nz = true;
+            }
         }
         self
     }
@@ -85,8 +113,17 @@ impl<const K: usize> Sub for Dual<K> {
     #[inline]
     fn sub(mut self, o: Self) -> Self {
         self.v -= o.v;
-        for (a, b) in self.d.iter_mut().zip(o.d) {
-            *a -= b;
+        if o.nz {
+            if self.nz {
+                for (a, b) in self.d.iter_mut().zip(o.d) {
+                    *a -= b;
+                }
+            } else {
+                for (a, b) in self.d.iter_mut().zip(o.d) {
+                    *a = -b;
+                }
+                self.nz = true;
+            }
         }
         self
     }
@@ -96,11 +133,19 @@ impl<const K: usize> Mul for Dual<K> {
     type Output = Self;
     #[inline]
     fn mul(self, o: Self) -> Self {
-        let mut d = [0.0; K];
-        for ((r, a), b) in d.iter_mut().zip(self.d).zip(o.d) {
-            *r = a * o.v + self.v * b;
+        let v = self.v * o.v;
+        match (self.nz, o.nz) {
+            (false, false) => Dual::constant(v),
+            (true, false) => self.chain(v, o.v),
+            (false, true) => o.chain(v, self.v),
+            (true, true) => {
+                let mut d = [0.0; K];
+                for ((r, a), b) in d.iter_mut().zip(self.d).zip(o.d) {
+                    *r = a * o.v + self.v * b;
+                }
+                Dual { v, d, nz: true }
+            }
         }
-        Dual { v: self.v * o.v, d }
     }
 }
 
@@ -110,12 +155,15 @@ impl<const K: usize> Div for Dual<K> {
     fn div(self, o: Self) -> Self {
         // The value as f64 computes it, so that a dual run's values are the f64 run's.
         let v = self.v / o.v;
+        if !o.nz {
+            return self.chain(v, 1.0 / o.v);
+        }
         let inv = 1.0 / o.v;
         let mut d = [0.0; K];
         for ((r, a), b) in d.iter_mut().zip(self.d).zip(o.d) {
             *r = (a - v * b) * inv;
         }
-        Dual { v, d }
+        Dual { v, d, nz: true }
     }
 }
 
@@ -186,7 +234,7 @@ impl<const K: usize> Real for Dual<K> {
     }
     #[inline]
     fn is_finite(self) -> bool {
-        self.v.is_finite() && self.d.iter().all(|x| x.is_finite())
+        self.v.is_finite() && (!self.nz || self.d.iter().all(|x| x.is_finite()))
     }
 }
 
@@ -236,10 +284,20 @@ mod tests {
         let b = D::constant(1.0);
         assert!(a == b);
         assert!(D::constant(0.5) < a);
-        assert!(!D {
-            v: 1.0,
-            d: [f64::NAN, 0.0]
-        }
-        .is_finite());
+        let mut nan = D::variable(1.0, 0);
+        nan.d[1] = f64::NAN;
+        assert!(!nan.is_finite());
+    }
+
+    #[test]
+    fn constants_stay_constants_and_mix_exactly_with_variables() {
+        let c = D::constant(2.0) * D::constant(3.0) - D::constant(1.0);
+        assert!(!c.nz && c.v == 5.0 && c.d == [0.0; 2]);
+        let x = D::variable(0.5, 1);
+        let y = D::constant(4.0) - x / D::constant(2.0) + c * x;
+        assert_eq!((y.v, y.d), (4.0 - 0.25 + 2.5, [0.0, -0.5 + 5.0]));
+        let z = D::constant(1.0) / x;
+        assert_eq!(z.d, [0.0, -4.0]);
+        assert!((-x).nz && !(-c).nz);
     }
 }

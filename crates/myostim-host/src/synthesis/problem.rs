@@ -154,8 +154,11 @@ impl Plant {
         let m = self.m();
         let mut o = Outputs::default();
         let mut first = true;
-        // Only the free variables are seeded (a variable fixed off has no effect).
-        let free: Vec<usize> = (0..m).filter(|&i| !self.is_off(i)).collect();
+        // Only the free variables are seeded (a variable fixed off has no effect), in
+        // the order of their samples' start (both muscles' sample j together): a run
+        // whose samples start late costs little until they do (see `dual`).
+        let mut free: Vec<usize> = (0..m).filter(|&i| !self.is_off(i)).collect();
+        free.sort_by_key(|&i| (i % self.n, i / self.n));
         let mut start = 0;
         loop {
             let chunk: &[usize] = free
