@@ -2,7 +2,10 @@
 #
 #   make demo   release build; simulates the default knee under a 20 Hz quadriceps train
 #               ramping to 420 µs; prints the final angle; writes out/demo_trajectory.csv
-#               and its picture out/demo_trajectory.png
+#               and its picture out/demo_trajectory.png; then synthesises paper 1's
+#               strategies 1 (tracking) and 3 (point-to-point) on the default model,
+#               prints their criteria (paper 1 Fig. 5) and writes the patterns, reports
+#               and trajectories to out/synth_*
 #   make test   every test: formatting and lints, cargo test for the workspace, the core
 #               built (and linted) for the Cortex-M4F target, the Python wheel and pytest,
 #               and the firmware run under QEMU (make firmware-test)
@@ -30,6 +33,13 @@ demo: setup-rust
 	    --pattern examples/patterns/quadriceps_ramp_20hz.json \
 	    --duration 5 --out out/demo_trajectory.csv
 	./target/release/myostim plot out/demo_trajectory.csv --out out/demo_trajectory.png --title "Default knee, 20 Hz quadriceps train ramping to 420 µs (make demo)"
+	for s in tracking point-to-point; do \
+	    ./target/release/myostim synthesize --strategy $$s --model default \
+	        --out out/synth_$$s.json --report out/synth_$$s.report.json \
+	        --trajectory out/synth_$$s.csv; \
+	done
+	./target/release/myostim synthesis-table out/synth_tracking.report.json \
+	    out/synth_point-to-point.report.json
 
 test: setup-rust lint rust-test thumb python-test firmware-test
 	@echo "make test: all passed"
@@ -78,8 +88,9 @@ wheel: setup-rust setup-python
 python-test: wheel
 	cd python && ../$(PY) -m pytest -q
 
-bench: setup-rust
+bench: setup-rust wheel
 	$(CARGO) bench -p myostim-benches
+	$(PY) benches/python/synthesis_baseline.py
 
 clean:
 	$(CARGO) clean

@@ -7,6 +7,7 @@ mod identify;
 mod muscle;
 mod record;
 mod safety;
+mod synthesis;
 
 use errors::{to_py, PatternError};
 
@@ -354,6 +355,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     muscle::register(m)?;
     identify::register(m)?;
     record::register(m)?;
+    synthesis::register(m)?;
     m.add(
         "PULSE_WIDTH_CEILING_US",
         myostim_core::units::PULSE_WIDTH_CEILING_US,

@@ -13,6 +13,10 @@
 //! * [`opensim`]: OpenSim `.sto`/`.mot` tables, read and written in OpenSim's layout.
 //! * [`plot`]: pictures (PNG, SVG) of trajectories, patterns, pulse lists and tables.
 //! * [`record`]: MCAP recordings with JSON-schema channels, written and read back.
+//! * [`dual`]: forward-mode dual numbers implementing the core's `Real`, so that the
+//!   core's simulation gives exact derivatives (synthesis and identification).
+//! * [`synthesis`]: optimal stimulation-pattern synthesis (paper 1's strategies) on
+//!   Clarabel, with exact derivatives of the simulation through dual numbers.
 //! * [`io`]: reading files with errors that name them, and atomic writes (a temporary
 //!   file renamed into place, so that a failed run never leaves a half-written output).
 //! * [`muscle`]: Thelen 2003 and Ding-family runs over whole histories; [`invert`]:
@@ -21,6 +25,7 @@
 #![deny(missing_docs)]
 
 pub mod csvtable;
+pub mod dual;
 pub mod error;
 pub mod identify;
 pub mod invert;
@@ -34,5 +39,6 @@ pub mod plot;
 pub mod record;
 pub mod simulate;
 pub mod supervise;
+pub mod synthesis;
 
 pub use error::{Error, Result};

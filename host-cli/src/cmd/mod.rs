@@ -9,6 +9,7 @@ mod pattern;
 mod plot;
 mod record;
 mod simulate;
+mod synthesize;
 
 use crate::cli::{Cli, Command};
 
@@ -24,5 +25,7 @@ pub fn run(cli: &Cli) -> anyhow::Result<()> {
         Command::Identify(i) => identify::run(i, cli.quiet),
         Command::Record(r) => record::run(r, cli.quiet),
         Command::Plot(args) => plot::run(args, cli.quiet),
+        Command::Synthesize(args) => synthesize::run(args, cli.quiet),
+        Command::SynthesisTable { reports } => synthesize::table(reports),
     }
 }

@@ -18,7 +18,7 @@ use clarabel::solver::{
     DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, SupportedConeT,
 };
 
-use super::dual::Dual;
+use crate::dual::Dual;
 use crate::{Error, Result};
 
 /// `min ½·xᵀHx + gᵀx` subject to `lo ≤ x ≤ hi` (`h` dense, symmetric, row-major).
@@ -391,8 +391,8 @@ mod tests {
         let t: Vec<f64> = (0..20).map(|i| i as f64 * 0.1).collect();
         let y: Vec<f64> = t.iter().map(|t| 3.0 * (-1.7 * t).exp()).collect();
         let fit = levenberg_marquardt(["a", "k"], [1.0, 0.5], [0.0, 0.0], [10.0, 10.0], 100, |x| {
-            let a = Dual::<2>::input(x[0], 0);
-            let k = Dual::<2>::input(x[1], 1);
+            let a = Dual::<2>::variable(x[0], 0);
+            let k = Dual::<2>::variable(x[1], 1);
             Ok(t.iter()
                 .zip(&y)
                 .map(|(&t, &y)| a * (-(k * Dual::constant(t))).exp() - Dual::constant(y))
@@ -416,7 +416,7 @@ mod tests {
             [5.0, 5.0],
             20,
             |x| {
-                let a = Dual::<2>::input(x[0], 0);
+                let a = Dual::<2>::variable(x[0], 0);
                 Ok((0..5).map(|i| a - Dual::constant(i as f64)).collect())
             },
         )

@@ -36,7 +36,7 @@
 //! protocol does not excite separately; they are kept from the prior model too.
 //!
 //! **Derivatives.** Every nonlinear fit uses the exact Jacobian of the fixed-step
-//! simulation, by forward-mode dual numbers ([`dual::Dual`]) through the core's own
+//! simulation, by forward-mode dual numbers ([`crate::dual::Dual`]) through the core's own
 //! knee simulation and muscle right-hand side: no finite differences.
 //!
 //! **Fit quality.** Each step reports the residual (RMS of model − data, in the data's
@@ -44,14 +44,13 @@
 //! %), and for nonlinear fits the Gauss–Newton standard error of each estimate.
 
 pub mod data;
-pub mod dual;
 pub(crate) mod lsq;
 pub mod protocol;
 pub mod sim;
 
 use myostim_core::knee::KneeParams;
 
-use dual::Dual;
+use crate::dual::Dual;
 pub use lsq::FitStatus;
 use protocol::{AngleTrial, IsometricTrial, Protocol};
 use sim::{isometric_plateau, knee_angles, knee_angles_with_stats, pattern_from_columns};
@@ -463,10 +462,10 @@ fn passive(protocol: &Protocol, model: &mut KneeParams<f64>) -> Result<StepRepor
         60,
         |x| {
             let mut m: KneeParams<Dual<4>> = base.cast();
-            m.joint.inertia = Dual::input(x[0], 0);
-            m.joint.damping = Dual::input(x[1], 1);
-            m.joint.rest_angle = Dual::input(x[3], 3);
-            let th = knee_angles(&m, &pattern, Some(Dual::input(x[2], 2)), &p.t_s)?;
+            m.joint.inertia = Dual::variable(x[0], 0);
+            m.joint.damping = Dual::variable(x[1], 1);
+            m.joint.rest_angle = Dual::variable(x[3], 3);
+            let th = knee_angles(&m, &pattern, Some(Dual::variable(x[2], 2)), &p.t_s)?;
             Ok(th
                 .iter()
                 .zip(&p.angle_deg)
@@ -669,9 +668,9 @@ fn force_length(trial: &IsometricTrial, model: &mut KneeParams<f64>) -> Result<S
         |x| {
             let mut m: myostim_core::muscle::MuscleParams<Dual<3>> =
                 model.cast::<Dual<3>>().quadriceps;
-            m.f_cm = Dual::input(x[0], 0);
-            m.b = Dual::input(x[1], 1);
-            m.l0 = Dual::input(x[2], 2);
+            m.f_cm = Dual::variable(x[0], 0);
+            m.b = Dual::variable(x[1], 1);
+            m.l0 = Dual::variable(x[2], 2);
             iso_residuals(trial, &m)
         },
     )?;
@@ -731,9 +730,9 @@ fn recruitment(trial: &IsometricTrial, model: &mut KneeParams<f64>) -> Result<St
         |x| {
             let mut m: myostim_core::muscle::MuscleParams<Dual<3>> =
                 model.cast::<Dual<3>>().quadriceps;
-            m.f_cm = Dual::input(x[0], 0);
-            m.c2 = Dual::input(x[1], 1);
-            m.c3 = Dual::input(x[2], 2);
+            m.f_cm = Dual::variable(x[0], 0);
+            m.c2 = Dual::variable(x[1], 1);
+            m.c3 = Dual::variable(x[2], 2);
             iso_residuals(trial, &m)
         },
     )?;
@@ -833,10 +832,10 @@ fn mechanical(d: &AngleTrial, model: &mut KneeParams<f64>) -> Result<StepReport>
         60,
         |x| {
             let mut m: KneeParams<Dual<4>> = base.cast();
-            m.quadriceps.f_cm = Dual::input(x[0], 0);
-            m.quadriceps.k_cm = Dual::input(x[1], 1);
-            m.quadriceps.u_c = Dual::input(x[2], 2);
-            m.quadriceps.u_r = Dual::input(x[3], 3);
+            m.quadriceps.f_cm = Dual::variable(x[0], 0);
+            m.quadriceps.k_cm = Dual::variable(x[1], 1);
+            m.quadriceps.u_c = Dual::variable(x[2], 2);
+            m.quadriceps.u_r = Dual::variable(x[3], 3);
             angle_residuals(&m, &pattern, d)
         },
     )?;
@@ -883,7 +882,7 @@ fn fcm_update(d: &AngleTrial, model: &mut KneeParams<f64>) -> Result<StepReport>
     let (nr_before, _) = nrmsd(&before, &d.angle_deg);
     let fit = lsq::levenberg_marquardt([name], [base.quadriceps.f_cm], [1.0], [1.0e4], 60, |x| {
         let mut m: KneeParams<Dual<1>> = base.cast();
-        m.quadriceps.f_cm = Dual::input(x[0], 0);
+        m.quadriceps.f_cm = Dual::variable(x[0], 0);
         angle_residuals(&m, &pattern, d)
     })?;
     model.quadriceps.f_cm = fit.x[0];

@@ -1,5 +1,5 @@
 //! The model's predictions of each trial, generic over the float type so that the same
-//! code gives plain values (`f64`) and exact derivatives ([`super::dual::Dual`]).
+//! code gives plain values (`f64`) and exact derivatives ([`crate::dual::Dual`]).
 //!
 //! * Isometric contractions: the knee is held by the dynamometer, so the quadriceps'
 //!   muscle-tendon length is fixed at `Lq(θ)` and its rate is 0. The core's knee
@@ -249,7 +249,7 @@ pub fn pattern_from_columns(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::identify::dual::Dual;
+    use crate::dual::Dual;
 
     #[test]
     fn isometric_torque_follows_recruitment_and_its_derivative_is_exact() {
@@ -260,7 +260,7 @@ mod tests {
         // d(torque)/d(Fcm) from the dual run against a central difference.
         let mut pd: MuscleParams<Dual<1>> =
             KneeParams::<f64>::default().cast::<Dual<1>>().quadriceps;
-        pd.f_cm = Dual::input(p.f_cm, 0);
+        pd.f_cm = Dual::variable(p.f_cm, 0);
         let d = isometric_plateau(&pd, 60f64.to_radians(), 300.0, 20.0).unwrap();
         let f = |fcm: f64| {
             let mut q = p;
@@ -281,7 +281,7 @@ mod tests {
         let p = KneeParams::<f64>::default();
         let a = knee_angles(&p, &pattern, Some(0.5), &t).unwrap();
         let mut pd: KneeParams<Dual<1>> = p.cast();
-        pd.joint.inertia = Dual::input(p.joint.inertia, 0);
+        pd.joint.inertia = Dual::variable(p.joint.inertia, 0);
         let ad = knee_angles(&pd, &pattern, Some(Dual::constant(0.5)), &t).unwrap();
         let h = 1e-6;
         let mut plus = p;
