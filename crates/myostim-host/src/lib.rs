@@ -13,8 +13,10 @@
 //! * [`muscle`]: Thelen 2003 and Ding-family runs over whole histories; [`invert`]:
 //!   activation → excitation → stimulus, and paper 2's activation scaling fit;
 //!   [`csvtable`]: the numeric CSV tables they read and write.
+//! * [`coactuation`]: hybrid-orthosis co-actuation (paper 3, M7) on Clarabel.
 #![deny(missing_docs)]
 
+pub mod coactuation;
 pub mod csvtable;
 pub mod error;
 pub mod invert;
