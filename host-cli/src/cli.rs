@@ -43,6 +43,9 @@ pub enum Command {
     Muscle(MuscleCommand),
     /// Invert the Hammerstein activation: activation history → excitation → stimulus.
     Invert(InvertArgs),
+    /// Share a gait cycle's joint moments between stimulated muscles and orthosis motors
+    /// (paper 3), with FES profiles and optionally fatigue.
+    Coactuate(CoactuateArgs),
 }
 
 /// `myostim model …`
@@ -362,3 +365,112 @@ pub enum IntensityUnit {
     /// Pulse width (µs).
     Us,
 }
+
+/// The load-sharing cost (paper 3 eqs. 6–9).
+#[derive(Debug, Clone, Copy, ValueEnum, PartialEq, Eq)]
+pub enum CostKind {
+    /// Forces over F0, torques over To,max (quadratic).
+    Cf1,
+    /// Muscle and motor powers (quadratic).
+    Cf2,
+    /// Forces over the cycle's largest capacity, torques over To,max (quadratic).
+    Cf3,
+    /// The largest normalised effort (minimax LP).
+    Cf4,
+}
+
+/// How the muscle force depends on the activation.
+#[derive(Debug, Clone, Copy, ValueEnum, PartialEq, Eq)]
+pub enum ForceModelKind {
+    /// F = a·f* (f* at full activation, passive part included; paper 3).
+    Scaled,
+    /// F = a·F_active + F_passive (the passive force unscaled).
+    Strict,
+}
+
+/// The fatigue law.
+#[derive(Debug, Clone, Copy, ValueEnum, PartialEq, Eq)]
+pub enum FatigueKind {
+    /// ψ(t) = exp(−C1·t − C2) + C3 (paper 3 eq. 18).
+    Exponential,
+    /// Riener-type ψ̇ driven by each muscle's activation (paper 3 eq. 19).
+    Riener,
+}
+
+#[derive(Debug, clap::Args)]
+#[command(after_help = COACTUATE_HELP)]
+pub struct CoactuateArgs {
+    /// The dataset directory (CSV layout of data/gait2392_walk: gait_cycle.csv,
+    /// muscles.csv, muscle_kinematics.csv).
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Where to write the outputs (a directory, created if absent; every file written
+    /// atomically).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// The cost.
+    #[arg(long, value_enum, default_value = "cf1")]
+    pub cost: CostKind,
+    /// Weight δ of the muscle term (dimensionless, 0–1; unused by cf4).
+    #[arg(long, default_value_t = 0.5)]
+    pub delta: f64,
+    /// Largest orthosis torque per joint, hip,knee,ankle (N·m; 0 = no motor there).
+    #[arg(long, value_delimiter = ',', num_args = 3, default_value = "80,80,80")]
+    pub orthosis_max: Vec<f64>,
+    /// Another muscles table (muscles.csv layout), e.g. the 43-muscle one.
+    #[arg(long)]
+    pub muscles: Option<PathBuf>,
+    /// The kinematics that go with --muscles (default: X_muscle_kinematics.csv beside
+    /// X_muscles.csv).
+    #[arg(long)]
+    pub kinematics: Option<PathBuf>,
+    /// Let the orthosis torque oppose the net moment (default: same sign).
+    #[arg(long)]
+    pub no_assist: bool,
+    /// The muscle force model.
+    #[arg(long, value_enum, default_value = "scaled")]
+    pub force_model: ForceModelKind,
+    /// Repeat the cycle under fatigue (instead of one unfatigued cycle).
+    #[arg(long, value_enum)]
+    pub fatigue: Option<FatigueKind>,
+    /// Duration of the fatigue run (s).
+    #[arg(long, default_value_t = 180.0, requires = "fatigue")]
+    pub duration: f64,
+    /// FES: modulate the intensity at this fixed frequency (Hz) [default 30 Hz].
+    #[arg(long, conflicts_with = "intensity")]
+    pub frequency_hz: Option<f64>,
+    /// FES: modulate the frequency at this fixed intensity (mA).
+    #[arg(long)]
+    pub intensity: Option<f64>,
+    /// FES: the highest frequency allowed when the frequency is modulated (Hz).
+    #[arg(long, default_value_t = 100.0)]
+    pub max_frequency_hz: f64,
+    /// FES: recruitment threshold, the same for every muscle (mA).
+    #[arg(long, default_value_t = 20.0)]
+    pub threshold: f64,
+    /// FES: recruitment saturation, the same for every muscle (mA).
+    #[arg(long, default_value_t = 60.0)]
+    pub saturation: f64,
+    /// Exit with code 1 (after writing the outputs) if any frame has no solution.
+    #[arg(long)]
+    pub fail_on_infeasible: bool,
+    /// Print the summary JSON on standard output.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Extra help of `myostim coactuate`.
+pub const COACTUATE_HELP: &str = "\
+Outputs (CSV; frames without a solution have status 2 = infeasible or 3 = failed and
+empty value fields):
+  one cycle:  activations.csv, forces.csv, orthosis.csv, max_force.csv, fes.csv,
+              summary.json
+  --fatigue:  fatigue_cycles.csv, fatigue_activations.csv, fatigue_psi.csv,
+              fatigue_orthosis.csv, fatigue_fes.csv, fatigue_summary.json
+
+Exit codes:
+  0  success (frames that nothing can meet are reported, not an error, unless
+     --fail-on-infeasible)
+  1  the command failed (unreadable or malformed dataset, invalid option); the message
+     names the problem and where
+  2  the command line itself is wrong";

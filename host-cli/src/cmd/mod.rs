@@ -1,5 +1,6 @@
 //! One file per subcommand.
 
+mod coactuate;
 mod invert;
 mod limits;
 mod model;
@@ -18,5 +19,6 @@ pub fn run(cli: &Cli) -> anyhow::Result<()> {
         Command::Limits(l) => limits::run(l),
         Command::Muscle(m) => muscle::run(m, cli.quiet),
         Command::Invert(args) => invert::run(args, cli.quiet),
+        Command::Coactuate(args) => coactuate::run(args, cli.quiet),
     }
 }

@@ -1,0 +1,117 @@
+//! `myostim coactuate`.
+
+use anyhow::{Context, Result};
+use myostim_core::activation::Hammerstein;
+use myostim_core::fatigue::{ExponentialFatigue, RienerFatigue};
+use myostim_core::inversion::Modulation;
+use myostim_host::coactuation::fatigue::{solve_fatigue, FatigueModel, FatigueOptions};
+use myostim_host::coactuation::fes::{fes_profiles, FesOptions};
+use myostim_host::coactuation::output::{
+    cycle_summary, fatigue_summary, write_cycle, write_fatigue,
+};
+use myostim_host::coactuation::{capacity, solve_cycle, CoactOptions, Cost, Dataset, ForceModel};
+
+use crate::cli::{CoactuateArgs, CostKind, FatigueKind, ForceModelKind};
+
+pub fn run(args: &CoactuateArgs, quiet: bool) -> Result<()> {
+    let data = Dataset::load_csv_dir(&args.data, args.muscles.as_deref(), args.kinematics.as_deref())
+        .with_context(|| format!("dataset {}", args.data.display()))?;
+    let opts = CoactOptions {
+        cost: match args.cost {
+            CostKind::Cf1 => Cost::Cf1,
+            CostKind::Cf2 => Cost::Cf2,
+            CostKind::Cf3 => Cost::Cf3,
+            CostKind::Cf4 => Cost::Cf4,
+        },
+        delta: args.delta,
+        orthosis_max_nm: args.orthosis_max.clone(),
+        assist: !args.no_assist,
+        force_model: match args.force_model {
+            ForceModelKind::Scaled => ForceModel::Scaled,
+            ForceModelKind::Strict => ForceModel::Strict,
+        },
+    };
+    opts.validate(data.joints.len())?;
+    let mut model = Hammerstein::default();
+    model.recruitment.threshold = args.threshold;
+    model.recruitment.saturation = args.saturation;
+    let modulation = match (args.frequency_hz, args.intensity) {
+        (_, Some(i)) => Modulation::Frequency {
+            intensity: i,
+            max_frequency_hz: args.max_frequency_hz,
+        },
+        (f, None) => Modulation::Intensity {
+            frequency_hz: f.unwrap_or(30.0),
+        },
+    };
+    let fes_opts = FesOptions {
+        model,
+        recruitment: Vec::new(),
+        modulation,
+        smoothing_half_width: 0,
+    };
+    model
+        .validate()
+        .map_err(|e| anyhow::anyhow!("FES recruitment: {e}"))?;
+    let cap = capacity(&data);
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create the output directory {}", args.out.display()))?;
+    let (summary, unsolved, frames) = match args.fatigue {
+        None => {
+            let r = solve_cycle(&data, &cap, &opts)?;
+            let fes = fes_profiles(&r.muscles, &r.t_s, &r.activation, &fes_opts)?;
+            write_cycle(&args.out, &r, &opts, Some(&fes))?;
+            (cycle_summary(&r, &opts, Some(&fes)), r.unsolved(), r.t_s.len())
+        }
+        Some(kind) => {
+            let model = match kind {
+                FatigueKind::Exponential => FatigueModel::Exponential(ExponentialFatigue::default()),
+                FatigueKind::Riener => FatigueModel::Riener(RienerFatigue::default()),
+            };
+            let run = solve_fatigue(
+                &data,
+                &cap,
+                &opts,
+                &FatigueOptions {
+                    model,
+                    duration_s: args.duration,
+                },
+            )?;
+            let fes = fes_profiles(&run.muscles, &run.t_s, &run.activation, &fes_opts)?;
+            write_fatigue(&args.out, &run, &opts, Some(&fes))?;
+            let unsolved: Vec<usize> = (0..run.status.len())
+                .filter(|&g| !run.status[g].is_solved())
+                .collect();
+            (fatigue_summary(&run, &opts), unsolved, run.status.len())
+        }
+    };
+    if args.json {
+        println!("{summary}");
+    } else if !quiet {
+        println!(
+            "{} frames, {} solved; cost {}, delta {}; wrote {}",
+            frames,
+            frames - unsolved.len(),
+            opts.cost.name(),
+            opts.delta,
+            args.out.display()
+        );
+    }
+    if !unsolved.is_empty() {
+        let shown: Vec<String> = unsolved.iter().take(20).map(|i| i.to_string()).collect();
+        eprintln!(
+            "warning: {} frame(s) have no solution (nothing within the bounds meets the torque equality): {}{}",
+            unsolved.len(),
+            shown.join(", "),
+            if unsolved.len() > 20 { ", …" } else { "" }
+        );
+        if args.fail_on_infeasible {
+            anyhow::bail!(
+                "{} frame(s) have no solution (--fail-on-infeasible); the outputs were written to {}",
+                unsolved.len(),
+                args.out.display()
+            );
+        }
+    }
+    Ok(())
+}
