@@ -2,6 +2,7 @@
 //! and Python values to the host's types and back, and turns the host's errors into
 //! myostim's exception classes; it computes nothing itself.
 
+mod coactuation;
 mod errors;
 
 use errors::{to_py, PatternError};
@@ -318,6 +319,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<KneeModel>()?;
     m.add_class::<Pattern>()?;
     errors::register(m)?;
+    coactuation::register(m)?;
     m.add(
         "PULSE_WIDTH_CEILING_US",
         myostim_core::units::PULSE_WIDTH_CEILING_US,
