@@ -34,7 +34,13 @@ fn read_csv(p: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
     let rows = lines
         .map(|l| {
             l.split(',')
-                .map(|x| if x.is_empty() { f64::NAN } else { x.parse().unwrap() })
+                .map(|x| {
+                    if x.is_empty() {
+                        f64::NAN
+                    } else {
+                        x.parse().unwrap()
+                    }
+                })
                 .collect()
         })
         .collect();
@@ -44,7 +50,16 @@ fn read_csv(p: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
 #[test]
 fn one_cycle_writes_consistent_tables_and_a_summary() {
     let out = scratch("cycle");
-    let o = run(&["coactuate", "--data", s(&data()), "--cost", "cf3", "--out", s(&out), "--json"]);
+    let o = run(&[
+        "coactuate",
+        "--data",
+        s(&data()),
+        "--cost",
+        "cf3",
+        "--out",
+        s(&out),
+        "--json",
+    ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let summary: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(summary["cost"], "cf3");
@@ -76,7 +91,10 @@ fn one_cycle_writes_consistent_tables_and_a_summary() {
         for k in 0..3 {
             let t = orth[i][3 + 3 * k];
             let to = orth[i][4 + 3 * k];
-            assert!((muscle_nm[i][k] + to - t).abs() < 1e-6, "frame {i} joint {k}");
+            assert!(
+                (muscle_nm[i][k] + to - t).abs() < 1e-6,
+                "frame {i} joint {k}"
+            );
             assert!((orth[i][5 + 3 * k] - muscle_nm[i][k]).abs() < 1e-6);
         }
         assert!(act[i][3..].iter().all(|a| (0.0..=1.0).contains(a)));
@@ -89,7 +107,15 @@ fn one_cycle_writes_consistent_tables_and_a_summary() {
 fn strict_force_model_reports_infeasible_frames_and_can_fail_on_them() {
     let out = scratch("strict");
     let dir = data();
-    let args = ["coactuate", "--data", s(&dir), "--force-model", "strict", "--out", s(&out)];
+    let args = [
+        "coactuate",
+        "--data",
+        s(&dir),
+        "--force-model",
+        "strict",
+        "--out",
+        s(&out),
+    ];
     let o = run(&args);
     assert!(o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
@@ -98,7 +124,10 @@ fn strict_force_model_reports_infeasible_frames_and_can_fail_on_them() {
     let infeasible: Vec<usize> = (0..101).filter(|&i| act[i][2] == 2.0).collect();
     assert!(!infeasible.is_empty());
     for &i in &infeasible {
-        assert!(act[i][3..].iter().all(|a| a.is_nan()), "frame {i} has values");
+        assert!(
+            act[i][3..].iter().all(|a| a.is_nan()),
+            "frame {i} has values"
+        );
     }
     let summary: serde_json::Value =
         serde_json::from_str(&fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
@@ -121,8 +150,16 @@ fn strict_force_model_reports_infeasible_frames_and_can_fail_on_them() {
 fn fatigue_run_writes_its_history() {
     let out = scratch("fatigue");
     let o = run(&[
-        "coactuate", "--data", s(&data()), "--fatigue", "riener", "--duration", "5",
-        "--out", s(&out), "--quiet",
+        "coactuate",
+        "--data",
+        s(&data()),
+        "--fatigue",
+        "riener",
+        "--duration",
+        "5",
+        "--out",
+        s(&out),
+        "--quiet",
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let (h, cycles) = read_csv(&out.join("fatigue_cycles.csv"));
@@ -143,12 +180,36 @@ fn bad_input_exits_1_and_writes_nothing() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("gait_cycle.csv"), "{err}");
     assert!(!out.exists());
-    let o = run(&["coactuate", "--data", s(&data()), "--delta", "2", "--out", s(&out)]);
+    let o = run(&[
+        "coactuate",
+        "--data",
+        s(&data()),
+        "--delta",
+        "2",
+        "--out",
+        s(&out),
+    ]);
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("delta = 2 is outside [0, 1]"));
     assert!(!out.exists());
-    let o = run(&["coactuate", "--data", s(&data()), "--orthosis-max", "80,80", "--out", s(&out)]);
+    let o = run(&[
+        "coactuate",
+        "--data",
+        s(&data()),
+        "--orthosis-max",
+        "80,80",
+        "--out",
+        s(&out),
+    ]);
     assert_eq!(o.status.code(), Some(2));
-    let o = run(&["coactuate", "--data", s(&data()), "--cost", "cf9", "--out", s(&out)]);
+    let o = run(&[
+        "coactuate",
+        "--data",
+        s(&data()),
+        "--cost",
+        "cf9",
+        "--out",
+        s(&out),
+    ]);
     assert_eq!(o.status.code(), Some(2));
 }

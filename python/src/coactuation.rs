@@ -59,11 +59,7 @@ fn options(
     })
 }
 
-fn load(
-    data: PathBuf,
-    muscles: Option<PathBuf>,
-    kinematics: Option<PathBuf>,
-) -> PyResult<Dataset> {
+fn load(data: PathBuf, muscles: Option<PathBuf>, kinematics: Option<PathBuf>) -> PyResult<Dataset> {
     Dataset::load_csv_dir(&data, muscles.as_deref(), kinematics.as_deref()).map_err(to_py)
 }
 
@@ -132,7 +128,13 @@ fn coactuate<'py>(
         smoothing_half_width: 0,
     };
     let out = PyDict::new(py);
-    out.set_item("muscles", ds.muscles.iter().map(|m| m.name.clone()).collect::<Vec<_>>())?;
+    out.set_item(
+        "muscles",
+        ds.muscles
+            .iter()
+            .map(|m| m.name.clone())
+            .collect::<Vec<_>>(),
+    )?;
     out.set_item("joints", ds.joints.clone())?;
     match fatigue {
         None => {
@@ -179,7 +181,10 @@ fn coactuate<'py>(
             out.set_item("frames_per_cycle", run.frames_per_cycle)?;
             out.set_item("cycles", run.cycles)?;
             out.set_item("cycle_start_s", PyArray1::from_slice(py, &s.start_s))?;
-            out.set_item("cycle_mean_activation", PyArray1::from_slice(py, &s.mean_activation))?;
+            out.set_item(
+                "cycle_mean_activation",
+                PyArray1::from_slice(py, &s.mean_activation),
+            )?;
             out.set_item("cycle_orthosis_share", by_frame(py, &s.orthosis_share)?)?;
             out.set_item("max_equality_residual_Nm", run.max_equality_residual_nm)?;
             put_fes(py, &out, &fes)?;
@@ -223,7 +228,10 @@ fn coactuation_frame<'py>(
     let ub: Vec<f64> = fd.bounds_nm.iter().map(|b| b.1).collect();
     out.set_item("orthosis_lower_Nm", PyArray1::from_vec(py, lb))?;
     out.set_item("orthosis_upper_Nm", PyArray1::from_vec(py, ub))?;
-    out.set_item("activation_weight", PyArray1::from_slice(py, &fd.activation_weight))?;
+    out.set_item(
+        "activation_weight",
+        PyArray1::from_slice(py, &fd.activation_weight),
+    )?;
     out.set_item("torque_weight", PyArray1::from_slice(py, &fd.torque_weight))?;
     Ok(out)
 }

@@ -59,7 +59,10 @@ fn check_frames(d: &Dataset, c: &Capacity, o: &CoactOptions, r: &CycleResult) {
                 .sum();
             let res = (muscle + to - t).abs();
             assert!(res <= 1e-6, "frame {i} joint {k}: residual {res:e} N·m");
-            assert!(to.abs() <= o.orthosis_max_nm[k], "frame {i} joint {k}: To = {to}");
+            assert!(
+                to.abs() <= o.orthosis_max_nm[k],
+                "frame {i} joint {k}: To = {to}"
+            );
             if o.assist {
                 assert!(to * t >= 0.0, "frame {i} joint {k}: To = {to}, T = {t}");
             }
@@ -83,7 +86,11 @@ fn step1_capacity_follows_the_datasets_rigid_tendon_geometry() {
         let j = d.muscles.iter().position(|m| m.name == f[cm]).unwrap();
         let want: f64 = f[cl].parse().unwrap();
         let got = c.norm_fiber_length[j][i];
-        assert!((got - want).abs() <= 1e-5 * want, "{} frame {i}: {got} vs {want}", f[cm]);
+        assert!(
+            (got - want).abs() <= 1e-5 * want,
+            "{} frame {i}: {got} vs {want}",
+            f[cm]
+        );
         checked += 1;
     }
     assert_eq!(checked, 15 * 101);
@@ -98,7 +105,11 @@ fn step1_capacity_follows_the_datasets_rigid_tendon_geometry() {
         }
     }
     // The README: rectus femoris reaches ~1.85 lopt in swing (rigid tendon).
-    let rf = d.muscles.iter().position(|m| m.name == "rect_fem_r").unwrap();
+    let rf = d
+        .muscles
+        .iter()
+        .position(|m| m.name == "rect_fem_r")
+        .unwrap();
     let peak = c.norm_fiber_length[rf].iter().copied().fold(0.0, f64::max);
     assert!((peak - 1.85).abs() < 0.01, "rectus femoris peak {peak}");
 }
@@ -109,13 +120,20 @@ fn every_cost_meets_the_torque_equality_and_bounds_at_every_frame() {
     for cost in COSTS {
         let o = opts(cost);
         let r = solve_cycle(&d, &c, &o).unwrap();
-        assert!(r.unsolved().is_empty(), "{cost:?}: unsolved {:?}", r.unsolved());
+        assert!(
+            r.unsolved().is_empty(),
+            "{cost:?}: unsolved {:?}",
+            r.unsolved()
+        );
         assert!(r.max_equality_residual_nm <= 1e-6);
         check_frames(&d, &c, &o, &r);
         // Both actuators work: neither share is trivially 0.
         let so: f64 = r.orthosis_nm.iter().flatten().map(|x| x.abs()).sum();
         let sm: f64 = r.muscle_torque_nm.iter().flatten().map(|x| x.abs()).sum();
-        assert!(so > 100.0 && sm > 100.0, "{cost:?}: orthosis {so}, muscles {sm} N·m");
+        assert!(
+            so > 100.0 && sm > 100.0,
+            "{cost:?}: orthosis {so}, muscles {sm} N·m"
+        );
     }
 }
 
@@ -196,7 +214,11 @@ fn the_strict_force_model_reports_the_frames_nothing_can_meet() {
     };
     let r = solve_cycle(&d, &c, &o).unwrap();
     let inf = r.infeasible();
-    assert_eq!(inf, r.unsolved(), "only certified infeasibility, no solver failure");
+    assert_eq!(
+        inf,
+        r.unsolved(),
+        "only certified infeasibility, no solver failure"
+    );
     // Swing frames (rectus femoris far beyond lopt) are among them; most frames solve.
     assert!(inf.iter().any(|&i| (60..=75).contains(&i)), "{inf:?}");
     assert!(inf.len() < 60, "{inf:?}");
@@ -298,7 +320,11 @@ fn under_fatigue_activations_and_fes_rise_and_the_orthosis_takes_over() {
         assert!(s.mean_psi[last] < s.mean_psi[0]);
         // The exponential law loses ~40 % of capacity in 60 s; Riener's, driven by
         // this cycle's low mean activations (~0.05), only a few %.
-        let margin = if run.model == "exponential" { 0.05 } else { 0.001 };
+        let margin = if run.model == "exponential" {
+            0.05
+        } else {
+            0.001
+        };
         for k in 0..3 {
             assert!(
                 s.orthosis_share[k][last] > s.orthosis_share[k][0] + margin,
@@ -317,7 +343,11 @@ fn under_fatigue_activations_and_fes_rise_and_the_orthosis_takes_over() {
         let lastr = run.cycle_range(last);
         let m0: f64 = fes.stimulus.iter().map(|s| mean(&s[first.clone()])).sum();
         let m1: f64 = fes.stimulus.iter().map(|s| mean(&s[lastr.clone()])).sum();
-        assert!(m1 > m0, "{}: FES {m0} → {m1} mA (sum of muscle means)", run.model);
+        assert!(
+            m1 > m0,
+            "{}: FES {m0} → {m1} mA (sum of muscle means)",
+            run.model
+        );
     }
 }
 
@@ -339,7 +369,12 @@ fn riener_fatigue_hits_the_most_active_muscles_hardest() {
     let psi: Vec<f64> = run.psi.iter().map(|p| p[n - 1]).collect();
     let most = (0..15).max_by(|&a, &b| act[a].total_cmp(&act[b])).unwrap();
     let least = (0..15).min_by(|&a, &b| act[a].total_cmp(&act[b])).unwrap();
-    assert!(psi[most] < psi[least], "ψ most active {} vs least {}", psi[most], psi[least]);
+    assert!(
+        psi[most] < psi[least],
+        "ψ most active {} vs least {}",
+        psi[most],
+        psi[least]
+    );
     // ψ of every muscle is the core's exact step of its own held activations.
     let m = myostim_core::fatigue::RienerFatigue::<f64>::default();
     let dt = d.dt();
@@ -381,7 +416,9 @@ fn scratch(name: &str) -> PathBuf {
 }
 
 fn err_of(dir: &Path) -> String {
-    Dataset::load_csv_dir(dir, None, None).unwrap_err().to_string()
+    Dataset::load_csv_dir(dir, None, None)
+        .unwrap_err()
+        .to_string()
 }
 
 #[test]
@@ -417,7 +454,10 @@ fn bad_inputs_name_the_problem_and_where() {
     let text = fs::read_to_string(&p).unwrap();
     fs::write(&p, text.replacen(",1169,", ",-1169,", 1)).unwrap();
     let e = err_of(&d);
-    assert!(e.contains("muscles.csv") && e.contains("line 2, muscle 'rect_fem_r'"), "{e}");
+    assert!(
+        e.contains("muscles.csv") && e.contains("line 2, muscle 'rect_fem_r'"),
+        "{e}"
+    );
     // A missing file.
     let d = scratch("missing");
     fs::remove_file(d.join("gait_cycle.csv")).unwrap();

@@ -14,8 +14,12 @@ use myostim_host::coactuation::{capacity, solve_cycle, CoactOptions, Cost, Datas
 use crate::cli::{CoactuateArgs, CostKind, FatigueKind, ForceModelKind};
 
 pub fn run(args: &CoactuateArgs, quiet: bool) -> Result<()> {
-    let data = Dataset::load_csv_dir(&args.data, args.muscles.as_deref(), args.kinematics.as_deref())
-        .with_context(|| format!("dataset {}", args.data.display()))?;
+    let data = Dataset::load_csv_dir(
+        &args.data,
+        args.muscles.as_deref(),
+        args.kinematics.as_deref(),
+    )
+    .with_context(|| format!("dataset {}", args.data.display()))?;
     let opts = CoactOptions {
         cost: match args.cost {
             CostKind::Cf1 => Cost::Cf1,
@@ -61,11 +65,17 @@ pub fn run(args: &CoactuateArgs, quiet: bool) -> Result<()> {
             let r = solve_cycle(&data, &cap, &opts)?;
             let fes = fes_profiles(&r.muscles, &r.t_s, &r.activation, &fes_opts)?;
             write_cycle(&args.out, &r, &opts, Some(&fes))?;
-            (cycle_summary(&r, &opts, Some(&fes)), r.unsolved(), r.t_s.len())
+            (
+                cycle_summary(&r, &opts, Some(&fes)),
+                r.unsolved(),
+                r.t_s.len(),
+            )
         }
         Some(kind) => {
             let model = match kind {
-                FatigueKind::Exponential => FatigueModel::Exponential(ExponentialFatigue::default()),
+                FatigueKind::Exponential => {
+                    FatigueModel::Exponential(ExponentialFatigue::default())
+                }
                 FatigueKind::Riener => FatigueModel::Riener(RienerFatigue::default()),
             };
             let run = solve_fatigue(

@@ -340,7 +340,9 @@ impl Dataset {
         let n = gait.frames();
         let bad = |m: String| Error::Coactuation(format!("{origin}: {m}"));
         if n < 3 {
-            return Err(bad(format!("the gait cycle has {n} frames, at least 3 are needed")));
+            return Err(bad(format!(
+                "the gait cycle has {n} frames, at least 3 are needed"
+            )));
         }
         let dt = (gait.t_s[n - 1] - gait.t_s[0]) / (n - 1) as f64;
         if let Some(k) = gait
@@ -360,7 +362,9 @@ impl Dataset {
                 .iter()
                 .any(|c| c.len() != JOINTS.len() || c.iter().any(|v| v.len() != n))
         {
-            return Err(bad("a joint column does not have one value per frame".into()));
+            return Err(bad(
+                "a joint column does not have one value per frame".into()
+            ));
         }
         let nm = muscles.len();
         if nm == 0 {
@@ -386,7 +390,9 @@ impl Dataset {
                 .chain(&k.velocity_m_s[j])
                 .chain(k.moment_arm_m[j].iter().flatten());
             if all.clone().any(|v| !v.is_finite()) {
-                return Err(bad(format!("muscle '{name}': a kinematic value is not finite")));
+                return Err(bad(format!(
+                    "muscle '{name}': a kinematic value is not finite"
+                )));
             }
             if k.moment_arm_m[j].iter().flatten().all(|r| *r == 0.0) {
                 return Err(bad(format!(
@@ -442,16 +448,20 @@ impl Dataset {
         let mut out = self.clone();
         let mut idx = Vec::with_capacity(names.len());
         for n in names {
-            let i = self.muscles.iter().position(|m| m.name == *n).ok_or_else(|| {
-                Error::Coactuation(format!(
-                    "no muscle '{n}' in the dataset (muscles: {})",
-                    self.muscles
-                        .iter()
-                        .map(|m| m.name.as_str())
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                ))
-            })?;
+            let i = self
+                .muscles
+                .iter()
+                .position(|m| m.name == *n)
+                .ok_or_else(|| {
+                    Error::Coactuation(format!(
+                        "no muscle '{n}' in the dataset (muscles: {})",
+                        self.muscles
+                            .iter()
+                            .map(|m| m.name.as_str())
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ))
+                })?;
             idx.push(i);
         }
         out.muscles = idx.iter().map(|&i| self.muscles[i].clone()).collect();

@@ -153,7 +153,11 @@ impl FatigueRun {
             }
             s.mean_activation
                 .push(if na > 0 { sa / na as f64 } else { f64::NAN });
-            let sp: f64 = self.psi.iter().map(|p| p[r.clone()].iter().sum::<f64>()).sum();
+            let sp: f64 = self
+                .psi
+                .iter()
+                .map(|p| p[r.clone()].iter().sum::<f64>())
+                .sum();
             s.mean_psi
                 .push(sp / (self.psi.len() * r.len()).max(1) as f64);
             for k in 0..nj {
@@ -184,7 +188,9 @@ pub fn solve_fatigue(
             .validate()
             .map_err(|e| Error::Coactuation(format!("Riener fatigue: {e}")))?,
     }
-    if !(fatigue.duration_s.is_finite() && fatigue.duration_s > 0.0 && fatigue.duration_s <= 86_400.0)
+    if !(fatigue.duration_s.is_finite()
+        && fatigue.duration_s > 0.0
+        && fatigue.duration_s <= 86_400.0)
     {
         return Err(Error::Coactuation(format!(
             "fatigue duration {} s is outside (0, 86400] s",

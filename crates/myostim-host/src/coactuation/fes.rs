@@ -157,8 +157,14 @@ pub fn fes_profiles(
                 "muscle '{name}' has no solved frame, so no activation history to invert"
             ))
         })?;
-        let inv = invert_activation(&model, opts.modulation, &grid, &a, opts.smoothing_half_width)
-            .map_err(|e| Error::Inversion(format!("muscle '{name}': {e}")))?;
+        let inv = invert_activation(
+            &model,
+            opts.modulation,
+            &grid,
+            &a,
+            opts.smoothing_half_width,
+        )
+        .map_err(|e| Error::Inversion(format!("muscle '{name}': {e}")))?;
         out.reach
             .push(inv.reach.iter().map(|r| reach_code(*r)).collect());
         out.stimulus.push(inv.stimulus);

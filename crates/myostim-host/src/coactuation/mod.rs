@@ -37,6 +37,11 @@
 //! * Input ([`data`]) from the CSV layout of `data/gait2392_walk/`; outputs
 //!   ([`output`]) as CSV and a summary JSON.
 
+// Index loops over muscles × joints × frames read as the equations do.
+#![allow(clippy::needless_range_loop)]
+// `!(x > y)` is deliberate here: it is true for NaN, which must fail every such test.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod data;
 pub mod fatigue;
 pub mod fes;
@@ -220,10 +225,7 @@ impl<'a> Problem<'a> {
             )));
         }
         let (per_activation, passive) = match opts.force_model {
-            ForceModel::Scaled => (
-                cap.max_force_n.clone(),
-                vec![vec![0.0; data.frames()]; nm],
-            ),
+            ForceModel::Scaled => (cap.max_force_n.clone(), vec![vec![0.0; data.frames()]; nm]),
             ForceModel::Strict => (cap.active_n.clone(), cap.passive_n.clone()),
         };
         let mut cycle_max = Vec::with_capacity(nm);
@@ -308,9 +310,7 @@ impl<'a> Problem<'a> {
             let c = self.per_activation[j][i];
             // Paper 3 eq. 17: the muscle term of CF1–CF3 weighted by ψ_j (1 unfatigued).
             let w = match o.cost {
-                Cost::Cf1 => {
-                    delta * psi[j] * (c / d.muscles[j].params.max_isometric_force).powi(2)
-                }
+                Cost::Cf1 => delta * psi[j] * (c / d.muscles[j].params.max_isometric_force).powi(2),
                 Cost::Cf2 => delta * psi[j] * (c * d.kinematics.velocity_m_s[j][i]).powi(2),
                 Cost::Cf3 => delta * psi[j] * (c / self.cycle_max[j]).powi(2),
                 Cost::Cf4 => c / self.cycle_max[j],

@@ -63,7 +63,8 @@ fn write_matrix(
 }
 
 fn finite_max(v: impl Iterator<Item = f64>) -> Option<f64> {
-    v.filter(|x| x.is_finite()).fold(None, |m, x| Some(m.map_or(x, |m: f64| m.max(x))))
+    v.filter(|x| x.is_finite())
+        .fold(None, |m, x| Some(m.map_or(x, |m: f64| m.max(x))))
 }
 
 /// The summary of a cycle run as JSON.
@@ -79,7 +80,11 @@ pub fn cycle_summary(
         .iter()
         .enumerate()
         .map(|(k, j)| {
-            let o: f64 = r.orthosis_nm[k].iter().filter(|x| x.is_finite()).map(|x| x.abs()).sum();
+            let o: f64 = r.orthosis_nm[k]
+                .iter()
+                .filter(|x| x.is_finite())
+                .map(|x| x.abs())
+                .sum();
             let m: f64 = r.muscle_torque_nm[k]
                 .iter()
                 .filter(|x| x.is_finite())
@@ -140,7 +145,11 @@ pub fn write_cycle(
     fes: Option<&FesProfiles>,
 ) -> Result<()> {
     let status = status_codes(&r.status);
-    let lead = [("t_s", r.t_s.as_slice()), ("pct", r.pct.as_slice()), ("status", &status)];
+    let lead = [
+        ("t_s", r.t_s.as_slice()),
+        ("pct", r.pct.as_slice()),
+        ("status", &status),
+    ];
     write_matrix(dir, "activations.csv", &lead, &r.muscles, "", &r.activation)?;
     write_matrix(dir, "forces.csv", &lead, &r.muscles, "_N", &r.force_n)?;
     write_matrix(
@@ -235,11 +244,27 @@ pub fn write_fatigue(
         names.push(format!("{j}_orthosis_share"));
         cols.push(&s.orthosis_share[k]);
     }
-    write_atomic(&dir.join("fatigue_cycles.csv"), |w| write_table(w, &names, &cols))?;
+    write_atomic(&dir.join("fatigue_cycles.csv"), |w| {
+        write_table(w, &names, &cols)
+    })?;
     let status = status_codes(&run.status);
     let lead = [("t_s", run.t_s.as_slice()), ("status", &status)];
-    write_matrix(dir, "fatigue_activations.csv", &lead, &run.muscles, "", &run.activation)?;
-    write_matrix(dir, "fatigue_psi.csv", &lead[..1], &run.muscles, "", &run.psi)?;
+    write_matrix(
+        dir,
+        "fatigue_activations.csv",
+        &lead,
+        &run.muscles,
+        "",
+        &run.activation,
+    )?;
+    write_matrix(
+        dir,
+        "fatigue_psi.csv",
+        &lead[..1],
+        &run.muscles,
+        "",
+        &run.psi,
+    )?;
     let mut names: Vec<String> = lead.iter().map(|(n, _)| n.to_string()).collect();
     let mut cols: Vec<&[f64]> = lead.iter().map(|(_, c)| *c).collect();
     for (k, j) in run.joints.iter().enumerate() {
@@ -248,7 +273,9 @@ pub fn write_fatigue(
         names.push(format!("{j}_muscle_Nm"));
         cols.push(&run.muscle_torque_nm[k]);
     }
-    write_atomic(&dir.join("fatigue_orthosis.csv"), |w| write_table(w, &names, &cols))?;
+    write_atomic(&dir.join("fatigue_orthosis.csv"), |w| {
+        write_table(w, &names, &cols)
+    })?;
     if let Some(f) = fes {
         write_fes(dir, "fatigue_fes.csv", f)?;
     }

@@ -16,8 +16,7 @@
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
-    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus,
-    SupportedConeT,
+    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
 
 use crate::{Error, Result};
@@ -360,7 +359,10 @@ impl FrameSolver {
         let orthosis_nm = (0..nj)
             .map(|k| {
                 let muscle: f64 = (0..nm)
-                    .map(|j| d.arm_m[j][k] * (activation[j] * d.force_per_activation_n[j] + d.passive_n[j]))
+                    .map(|j| {
+                        d.arm_m[j][k]
+                            * (activation[j] * d.force_per_activation_n[j] + d.passive_n[j])
+                    })
                     .sum();
                 let (lb, ub) = d.bounds_nm[k];
                 (d.moment_nm[k] - muscle).clamp(lb, ub)
