@@ -130,19 +130,22 @@ impl std::fmt::Debug for FrameSolver {
     }
 }
 
-fn settings() -> DefaultSettings<f64> {
-    // Presolve off so that the data may be replaced between frames. Clarabel's default
-    // tolerances (1e-8); iterative refinement off: on these small, well-scaled KKT
-    // systems it changed no answer beyond 1e-9 and cost about a quarter of the time.
-    // The torque equality does not rest on the tolerance: `solve` takes the orthosis
-    // torque from it.
+fn settings() -> Result<DefaultSettings<f64>> {
+    // Presolve off so that the data may be replaced between frames. Iterative
+    // refinement off: on these small, well-scaled KKT systems it cost about a quarter
+    // of the time. The absolute gap tolerance far below the default 1e-8 because a
+    // frame's optimal cost can be ~1e-3 (CF1), where 1e-8 absolute would be only 1e-5
+    // relative; the relative one 1e-9. The torque equality does not rest on these:
+    // `solve` takes the orthosis torque from it.
     DefaultSettingsBuilder::default()
         .verbose(false)
         .presolve_enable(false)
         .iterative_refinement_enable(false)
+        .tol_gap_abs(1e-13)
+        .tol_gap_rel(1e-9)
         .max_iter(200)
         .build()
-        .unwrap_or_default()
+        .map_err(|e| Error::Coactuation(format!("solver settings: {e}")))
 }
 
 impl FrameSolver {
@@ -328,7 +331,7 @@ impl FrameSolver {
                     self.a_rowval.clone(),
                     self.a_vals.clone(),
                 );
-                let s = DefaultSolver::new(&p, &self.q, &a, &self.b, &self.cones, settings())
+                let s = DefaultSolver::new(&p, &self.q, &a, &self.b, &self.cones, settings()?)
                     .map_err(|e| Error::Coactuation(format!("solver setup: {e}")))?;
                 self.solver.insert(s)
             }
