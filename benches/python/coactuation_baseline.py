@@ -30,18 +30,22 @@ def frames(cost: str, muscles: Path | None) -> list[dict]:
 
 
 def slsqp(p: dict) -> float:
+    # Orthosis torques scaled by their range so that both kinds of unknown are O(1);
+    # analytic gradients; ftol 1e-9 (the objective is O(1e-3 .. 1)).
     r, c, pas = p["moment_arm_m"], p["force_per_activation_N"], p["passive_N"]
     wa, wo, t = p["activation_weight"], p["torque_weight"], p["moment_Nm"]
     nm, nj = len(c), len(t)
-    a_eq = np.hstack([r.T * c, np.eye(nj)])
+    lo, hi = p["orthosis_lower_Nm"], p["orthosis_upper_Nm"]
+    s = np.concatenate([np.ones(nm), np.maximum(hi - lo, 1.0)])
+    a_eq = np.hstack([r.T * c, np.eye(nj)]) * s
     b_eq = t - r.T @ pas
-    w = np.concatenate([wa, wo])
-    bounds = [(0.0, 1.0)] * nm + list(zip(p["orthosis_lower_Nm"], p["orthosis_upper_Nm"]))
+    w = np.concatenate([wa, wo]) * s**2
+    bounds = [(0.0, 1.0)] * nm + [(l / sc, h / sc) for l, h, sc in zip(lo, hi, s[nm:])]
     res = minimize(
-        lambda x: float(w @ x**2), np.zeros(nm + nj), jac=lambda x: 2 * w * x,
-        method="SLSQP", bounds=bounds,
+        lambda x: float(w @ x**2), np.concatenate([np.full(nm, 0.1), np.zeros(nj)]),
+        jac=lambda x: 2 * w * x, method="SLSQP", bounds=bounds,
         constraints=[{"type": "eq", "fun": lambda x: a_eq @ x - b_eq, "jac": lambda x: a_eq}],
-        options={"ftol": 1e-10, "maxiter": 500},
+        options={"ftol": 1e-9, "maxiter": 500},
     )
     return float(res.fun)
 
