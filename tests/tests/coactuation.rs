@@ -403,6 +403,20 @@ fn fes_profiles_stay_between_threshold_and_saturation() {
     let most = (0..15).max_by(|&a, &b| act[a].total_cmp(&act[b])).unwrap();
     let least = (0..15).min_by(|&a, &b| act[a].total_cmp(&act[b])).unwrap();
     assert!(mean(&f.stimulus[most]) > mean(&f.stimulus[least]));
+    // At a fixed intensity the profile is a frequency (Hz), within [0, max].
+    let fixed = FesOptions {
+        modulation: myostim_core::inversion::Modulation::Frequency {
+            intensity: 50.0,
+            max_frequency_hz: 100.0,
+        },
+        ..FesOptions::default()
+    };
+    let g = fes_profiles(&r.muscles, &r.t_s, &r.activation, &fixed).unwrap();
+    assert_eq!(g.unit, "Hz");
+    for s in &g.stimulus {
+        assert!(s.iter().all(|f| (0.0..=100.0).contains(f)));
+    }
+    assert!(mean(&g.stimulus[most]) > mean(&g.stimulus[least]));
 }
 
 fn scratch(name: &str) -> PathBuf {
