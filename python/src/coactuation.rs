@@ -34,7 +34,6 @@ fn codes(s: &[FrameStatus]) -> Vec<f64> {
     s.iter().map(|x| x.code()).collect()
 }
 
-#[allow(clippy::too_many_arguments)]
 fn options(
     cost: &str,
     delta: f64,

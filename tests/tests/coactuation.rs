@@ -233,11 +233,8 @@ fn the_strict_force_model_reports_the_frames_nothing_can_meet() {
     let rb = solve_cycle(&d, &c, &big).unwrap();
     assert!(rb.unsolved().is_empty(), "{:?}", rb.unsolved());
     check_frames(&d, &c, &big, &rb);
-    // An infeasible frame: the passive forces alone exceed what the bounded motors can
-    // offset at some joint, or the demand exceeds capacity + motor — verify by the LP
-    // bound on each joint separately being insufficient OR coupled; here we check one
-    // necessary condition that the solver's certificate must agree with: with the
-    // bounds the problem is infeasible, with larger bounds it is not.
+    // Each reported frame is infeasible only because of the bounds: the same frame
+    // solves once they are lifted.
     let i = inf[0];
     assert!(!r.status[i].is_solved() && rb.status[i].is_solved());
 }
