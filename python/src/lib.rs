@@ -2,6 +2,7 @@
 //! and Python values to the host's types and back, and turns the host's errors into
 //! myostim's exception classes; it computes nothing itself.
 
+mod coactuation;
 mod errors;
 mod identify;
 mod muscle;
@@ -356,6 +357,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     identify::register(m)?;
     record::register(m)?;
     synthesis::register(m)?;
+    coactuation::register(m)?;
     m.add(
         "PULSE_WIDTH_CEILING_US",
         myostim_core::units::PULSE_WIDTH_CEILING_US,

@@ -1,5 +1,6 @@
 //! One file per subcommand.
 
+mod coactuate;
 mod identify;
 mod invert;
 mod limits;
@@ -27,5 +28,6 @@ pub fn run(cli: &Cli) -> anyhow::Result<()> {
         Command::Plot(args) => plot::run(args, cli.quiet),
         Command::Synthesize(args) => synthesize::run(args, cli.quiet),
         Command::SynthesisTable { reports } => synthesize::table(reports),
+        Command::Coactuate(args) => coactuate::run(args, cli.quiet),
     }
 }
