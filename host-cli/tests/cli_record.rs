@@ -175,9 +175,20 @@ fn supervise_records_pulses_and_events() {
     assert_eq!(ch[0]["messages"], summary["pulses"]);
     assert_eq!(ch[1]["topic"], "/safety/events");
     assert_eq!(ch[1]["messages"], summary["events"]);
+    // As many as the golden lists hold (one header line each).
+    let rows = |f: &str| {
+        (fs::read_to_string(format!("{g}/{f}"))
+            .unwrap()
+            .lines()
+            .count()
+            - 1) as u64
+    };
     assert_eq!(
         (summary["pulses"].as_u64(), summary["events"].as_u64()),
-        (Some(56), Some(77))
+        (
+            Some(rows("clamped_triplets.pulses.csv")),
+            Some(rows("clamped_triplets.events.csv"))
+        )
     );
 }
 
