@@ -22,6 +22,15 @@ from conftest import EXAMPLE_RAMP, REPO
 GOLDEN = REPO / "tests" / "golden" / "supervise"
 
 
+def golden_rows(name: str) -> int:
+    """The number of rows (pulses or events) of a golden list, header excluded."""
+    return len((GOLDEN / name).read_text(encoding="utf-8").splitlines()) - 1
+
+
+N_PULSES = golden_rows("clamped_triplets.pulses.csv")
+N_EVENTS = golden_rows("clamped_triplets.events.csv")
+
+
 @pytest.fixture(scope="session")
 def cli() -> Path:
     """The `myostim` binary: $MYOSTIM_BIN, else built with cargo (a no-op when fresh)."""
@@ -162,9 +171,9 @@ def test_supervise_recording_has_every_pulse_and_event(supervised: tuple[Path, P
     summary, by_topic = read_mcap(rec)
     pulses, events = csv_columns(pulses_csv), csv_columns(events_csv)
     assert sorted(by_topic) == ["/safety/events", "/stim/pulses"]
-    assert len(by_topic["/stim/pulses"]) == len(pulses["t_us"]) == 56
-    assert len(by_topic["/safety/events"]) == len(events["t_us"]) == 77
-    assert summary.statistics.message_count == 56 + 77
+    assert len(by_topic["/stim/pulses"]) == len(pulses["t_us"]) == N_PULSES
+    assert len(by_topic["/safety/events"]) == len(events["t_us"]) == N_EVENTS
+    assert summary.statistics.message_count == N_PULSES + N_EVENTS
     assert by_topic["/stim/pulses"][0][0].name == "myostim.StimPulse"
     assert by_topic["/safety/events"][0][0].name == "myostim.SafetyEvent"
     ch = myostim.read_recording(rec)
@@ -185,7 +194,7 @@ def test_supervise_recording_has_every_pulse_and_event(supervised: tuple[Path, P
 def test_recording_info(supervised: tuple[Path, Path, Path], cli: Path) -> None:
     rec = supervised[0]
     info = myostim.recording_info(rec)
-    assert info["messages"] == 133
+    assert info["messages"] == N_PULSES + N_EVENTS
     assert [c["topic"] for c in info["channels"]] == ["/stim/pulses", "/safety/events"]
     assert info["metadata"]["command"] == "pattern supervise"
     assert json.loads(run(cli, "record", "info", rec, "--json").stdout) == info
@@ -246,7 +255,7 @@ def test_plot_helpers_draw(agg: object, tmp_path: Path, ramp: myostim.Pattern,
 
     pulses = myostim.read_recording(supervised[0])["/stim/pulses"]
     fig = mplot.pulses(pulses)
-    assert sum(len(l.get_xdata()) for l in fig.axes[0].lines) == 56
+    assert sum(len(l.get_xdata()) for l in fig.axes[0].lines) == N_PULSES
     fig.savefig(tmp_path / "s.png")
     _png_ok(tmp_path / "s.png")
 
