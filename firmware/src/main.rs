@@ -148,32 +148,36 @@ fn play(dp: &DevicePattern, o: &Options<'_>, log: &mut Log) -> u32 {
         channels: &channels,
         end: dp.end,
     };
-    let mut stim = match Stimulator::new(&pattern, limits) {
+    // The simulator and the observer are used where `new` left them (borrowed out of
+    // their `Result`s, not moved out): a move would be a second copy of a few KiB on
+    // the stack.
+    let mut made = Stimulator::new(&pattern, limits);
+    let stim = match &mut made {
         Ok(s) => s,
         Err(e) => {
-            log.line(format_args!("x,pattern refused: {}", report::Play(&e)));
+            log.line(format_args!("x,pattern refused: {}", report::Play(e)));
             return status::REFUSED;
         }
     };
-    let mut knee = if o.knee {
+    let mut observer = o.knee.then(|| {
         let inputs = MuscleInputs {
             quadriceps: (!channels.is_empty()).then_some(0),
             hamstrings: (channels.len() > 1).then_some(1),
         };
-        match KneeSimulator::new(
+        KneeSimulator::new(
             &KneeParams::<f32>::default(),
             &pattern,
             inputs,
             &SimConfig::default(),
-        ) {
-            Ok(k) => Some(k),
-            Err(e) => {
-                log.line(format_args!("x,knee observer refused: {}", report::Sim(&e)));
-                return status::REFUSED;
-            }
+        )
+    });
+    let mut knee = match &mut observer {
+        Some(Ok(k)) => Some(k),
+        Some(Err(e)) => {
+            log.line(format_args!("x,knee observer refused: {}", report::Sim(e)));
+            return status::REFUSED;
         }
-    } else {
-        None
+        None => None,
     };
     log.line(format_args!(
         "i,channels {},end_us {},tick_us {}",
@@ -274,10 +278,11 @@ fn log_knee(log: &mut Log, k: &KneeSimulator<'_, f32>) {
     ));
 }
 
-/// Reads (or takes the demo) and decodes the pattern: the file buffer lives in this
-/// frame only, gone before the pattern plays.
+/// Reads (or takes the demo) and decodes the pattern into `out` (static memory, so no
+/// 12 KiB pattern is built on the stack and moved): the file buffer lives in this frame
+/// only, gone before the pattern plays.
 #[inline(never)]
-fn load(o: &Options<'_>, log: &mut Log) -> Result<DevicePattern, u32> {
+fn load(o: &Options<'_>, log: &mut Log, out: &mut DevicePattern) -> Result<(), u32> {
     let mut file = [0u8; MAX_FILE];
     let bytes: &[u8] = match o.pattern {
         Some(name) => match semihost::read_file(name, &mut file) {
@@ -292,28 +297,31 @@ fn load(o: &Options<'_>, log: &mut Log) -> Result<DevicePattern, u32> {
         },
         None => DEMO,
     };
-    device::decode(bytes).map_err(|e| {
+    device::decode_into(bytes, out).map_err(|e| {
         log.line(format_args!("x,pattern refused: {}", report::Decode(&e)));
         status::REFUSED
     })
 }
 
-fn run(log: &mut Log) -> u32 {
+fn run(log: &mut Log, pattern: &mut DevicePattern) -> u32 {
     let mut cmd = [0u8; 512];
     let cmdline = semihost::cmdline(&mut cmd).unwrap_or(&[]);
     let Some(o) = parse(cmdline, log) else {
         return status::USAGE;
     };
-    match load(&o, log) {
-        Ok(dp) => play(&dp, &o, log),
+    match load(&o, log, pattern) {
+        Ok(()) => play(pattern, &o, log),
         Err(code) => code,
     }
 }
 
 #[entry]
 fn main() -> ! {
+    // The pattern's storage (about 12 KiB, `bss`): cortex-m-rt hands `main` a
+    // `&'static mut` to it, without `unsafe`.
+    static mut PATTERN: DevicePattern = DevicePattern::new();
     let mut log = Log::new();
-    let code = run(&mut log);
+    let code = run(&mut log, PATTERN);
     log.line(format_args!(
         "m,stack_peak_bytes {}",
         semihost::stack_peak_bytes()

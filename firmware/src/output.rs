@@ -63,7 +63,7 @@ pub trait OutputStage {
 #[derive(Debug)]
 pub struct Log {
     out: Stdout,
-    buf: [u8; 2048],
+    buf: [u8; 512],
     len: usize,
 }
 
@@ -72,7 +72,7 @@ impl Log {
     pub fn new() -> Self {
         Log {
             out: Stdout::open(),
-            buf: [0; 2048],
+            buf: [0; 512],
             len: 0,
         }
     }

@@ -178,6 +178,24 @@ pub fn crc32(data: &[u8]) -> u32 {
 }
 
 impl DevicePattern {
+    /// An empty pattern (no channel, no sample, end 0): a `const` initialiser for the
+    /// static storage [`decode_into`] fills.
+    pub const fn new() -> Self {
+        DevicePattern {
+            end: Micros(0),
+            channels: heapless::Vec::new(),
+            samples: heapless::Vec::new(),
+            limits: None,
+        }
+    }
+
+    fn clear(&mut self) {
+        self.end = Micros(0);
+        self.channels.clear();
+        self.samples.clear();
+        self.limits = None;
+    }
+
     /// The device form of a pattern (and the limits it was made for).
     pub fn from_pattern(p: &Pattern<'_, f32>, limits: Option<Limits>) -> Result<Self, EncodeError> {
         let total: usize = p.channels.iter().map(|c| c.samples.len()).sum();
@@ -267,8 +285,61 @@ pub fn encode(pattern: &DevicePattern, buf: &mut [u8]) -> Result<usize, EncodeEr
 }
 
 /// Decodes and validates the device form (see the module docs); nothing is returned
-/// unless everything is right.
+/// unless everything is right. The result is about 12 KiB: on an MCU, decode into a
+/// pattern that lives in static memory with [`decode_into`] instead.
 pub fn decode(bytes: &[u8]) -> Result<DevicePattern, DecodeError> {
+    let mut pattern = DevicePattern::new();
+    decode_into(bytes, &mut pattern)?;
+    Ok(pattern)
+}
+
+/// [`decode`] in place: the same checks and the same result, written into `out`
+/// element by element, so that no ~12 KiB `DevicePattern` is ever built on the stack
+/// and returned by value (the firmware keeps `out` in static memory; its stack stays
+/// a few hundred bytes). On any error `out` is left empty (no channel, no sample, end
+/// 0), so nothing of a rejected pattern can be played.
+pub fn decode_into(bytes: &[u8], out: &mut DevicePattern) -> Result<(), DecodeError> {
+    out.clear();
+    let r = decode_in_place(bytes, out);
+    if r.is_err() {
+        out.clear();
+    }
+    r
+}
+
+/// Pushes the elements of a postcard sequence into a `heapless::Vec` (what heapless's
+/// own `Deserialize` does, without building the vector on the stack): too many
+/// elements is an error.
+struct SeqInto<'a, T, const N: usize>(&'a mut heapless::Vec<T, N>);
+
+impl<'de, T: serde::Deserialize<'de>, const N: usize> serde::de::DeserializeSeed<'de>
+    for SeqInto<'_, T, N>
+{
+    type Value = ();
+    fn deserialize<D: serde::Deserializer<'de>>(self, d: D) -> Result<(), D::Error> {
+        d.deserialize_seq(self)
+    }
+}
+
+impl<'de, T: serde::Deserialize<'de>, const N: usize> serde::de::Visitor<'de>
+    for SeqInto<'_, T, N>
+{
+    type Value = ();
+    fn expecting(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(f, "a sequence of at most {N} elements")
+    }
+    fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<(), A::Error> {
+        while let Some(v) = seq.next_element()? {
+            if self.0.push(v).is_err() {
+                return Err(serde::de::Error::invalid_length(N + 1, &self));
+            }
+        }
+        Ok(())
+    }
+}
+
+fn decode_in_place(bytes: &[u8], out: &mut DevicePattern) -> Result<(), DecodeError> {
+    use serde::de::{Deserialize, DeserializeSeed};
     let len = bytes.len();
     if len < 5 {
         return Err(DecodeError::TooShort { len });
@@ -288,13 +359,23 @@ pub fn decode(bytes: &[u8]) -> Result<DevicePattern, DecodeError> {
             expected: VERSION,
         });
     }
-    let (pattern, rest): (DevicePattern, &[u8]) =
-        postcard::take_from_bytes(payload).map_err(|_| DecodeError::Malformed)?;
+    // The fields in declaration order, as the derived `Deserialize` reads them (a
+    // postcard struct is its fields one after the other).
+    let malformed = |_| DecodeError::Malformed;
+    let mut de = postcard::Deserializer::from_bytes(payload);
+    out.end = Micros::deserialize(&mut de).map_err(malformed)?;
+    SeqInto(&mut out.channels)
+        .deserialize(&mut de)
+        .map_err(malformed)?;
+    SeqInto(&mut out.samples)
+        .deserialize(&mut de)
+        .map_err(malformed)?;
+    out.limits = Option::<Limits>::deserialize(&mut de).map_err(malformed)?;
+    let rest = de.finalize().map_err(malformed)?;
     if !rest.is_empty() {
         return Err(DecodeError::TrailingBytes { count: rest.len() });
     }
-    pattern.check()?;
-    Ok(pattern)
+    out.check()
 }
 
 #[cfg(test)]
@@ -332,6 +413,90 @@ mod tests {
             Some(Limits::default()),
         )
         .unwrap()
+    }
+
+    /// The former decoder: postcard's derived `Deserialize` building the pattern by value.
+    fn decode_by_value(bytes: &[u8]) -> Result<DevicePattern, DecodeError> {
+        let body = &bytes[..bytes.len() - 4];
+        let (pattern, rest): (DevicePattern, &[u8]) =
+            postcard::take_from_bytes(&body[1..]).map_err(|_| DecodeError::Malformed)?;
+        if !rest.is_empty() {
+            return Err(DecodeError::TrailingBytes { count: rest.len() });
+        }
+        pattern.check()?;
+        Ok(pattern)
+    }
+
+    fn with_crc(body: &[u8]) -> std::vec::Vec<u8> {
+        let mut b = body.to_vec();
+        b.extend_from_slice(&crc32(body).to_le_bytes());
+        b
+    }
+
+    /// The in-place decoder reads what the derived one reads: every payload byte set
+    /// to each of a spread of values (CRC made valid again), every truncation and
+    /// extension of the payload, give the same pattern or the same error; on an error
+    /// the output is left empty.
+    #[test]
+    fn in_place_decoding_equals_the_derived_decoder() {
+        let p = example();
+        let mut buf = [0u8; 4096];
+        let n = encode(&p, &mut buf).unwrap();
+        let body = &buf[..n - 4];
+        let mut out = DevicePattern::new();
+        let mut check = |bytes: &[u8]| {
+            let r = decode_into(bytes, &mut out);
+            let reference = decode_by_value(bytes);
+            match (&r, &reference) {
+                (Ok(()), Ok(q)) => assert_eq!(&out, q),
+                (Err(e), Err(f)) => {
+                    assert_eq!(e, f);
+                    assert_eq!(out, DevicePattern::new());
+                }
+                _ => panic!("in place {r:?}, by value {reference:?}"),
+            }
+            r.is_ok()
+        };
+        assert!(check(&with_crc(body)));
+        let mut cases = 0;
+        for i in 1..body.len() {
+            for v in [
+                0u8,
+                1,
+                2,
+                3,
+                0x7f,
+                0x80,
+                0xff,
+                body[i] ^ 1,
+                body[i].wrapping_add(1),
+            ] {
+                let mut b = body.to_vec();
+                b[i] = v;
+                check(&with_crc(&b));
+                cases += 1;
+            }
+        }
+        for k in 1..body.len() {
+            check(&with_crc(&body[..k]));
+            cases += 1;
+        }
+        for extra in [&[0u8][..], &[1, 2, 3]] {
+            let mut b = body.to_vec();
+            b.extend_from_slice(extra);
+            assert!(!check(&with_crc(&b)));
+            cases += 1;
+        }
+        assert!(cases > 1000, "{cases} cases");
+        // More samples than the device holds: refused, not truncated.
+        let mut big = body[..1].to_vec();
+        big.push(0); // end = 0 µs
+        big.push(0); // no channel
+        big.extend_from_slice(&[0x81, 0x04]); // 513 samples (varint)
+        assert_eq!(
+            decode_into(&with_crc(&big), &mut out),
+            Err(DecodeError::Malformed)
+        );
     }
 
     #[test]

@@ -436,7 +436,7 @@ struct MuscleDriver<'a, T: Real> {
     alpha: T,
     /// `(t0, seconds from the last pulse to t0)` for the current `last`, so that the
     /// eight evaluations of an RK4 sub-interval convert the µs offset once (the
-    /// conversion is f64, emulated on the MCU); the same value as computed afresh.
+    /// conversion, `Real::micros_to_seconds`); the same value as computed afresh.
     since0: Option<(Micros, T)>,
 }
 
@@ -461,7 +461,7 @@ impl<'a, T: Real> MuscleDriver<'a, T> {
         let tp = self.last?;
         Some(match self.since0 {
             Some((t, s)) if t == t0 => s,
-            _ => Micros(t0.0.saturating_sub(tp.0)).seconds::<T>(),
+            _ => T::micros_to_seconds(t0.0.saturating_sub(tp.0)),
         })
     }
 
@@ -698,7 +698,7 @@ impl<'a, T: Real> KneeSimulator<'a, T> {
         }
         let t0 = self.t;
         let h_us = self.step_us.min(stop.0 - t0.0);
-        let h: T = Micros(h_us).seconds();
+        let h = T::micros_to_seconds(h_us);
         let tiny = T::from_f64(1.0e-9);
         // Step-local time (s) and the µs offset of the last pulse instant reached.
         let mut local = T::zero();
@@ -746,7 +746,7 @@ impl<'a, T: Real> KneeSimulator<'a, T> {
             .min();
             let mut at_pulse = None;
             if let Some(o) = next_pulse {
-                let at: T = Micros(o).seconds();
+                let at = T::micros_to_seconds(o);
                 if at <= end {
                     end = at;
                     at_pulse = Some(o);

@@ -572,7 +572,11 @@ impl<'a, T: Real> Iterator for PulseTimes<'a, T> {
             };
             let amplitude = match self.ramp_scale(t, period) {
                 Some((num, den)) => {
-                    let f = T::from_f64(f64::from(num) / f64::from(den));
+                    // num ≤ den ≤ 256 are exact in T, and their quotient in T is the
+                    // f64 quotient rounded to T (f32: the test
+                    // `ramp_fraction_in_f32_equals_the_f64_quotient_rounded`), without
+                    // an f64 division (emulated on the MCU).
+                    let f = T::from_f64(f64::from(num)) / T::from_f64(f64::from(den));
                     Current::new(s.amplitude.ma() * f).unwrap_or(Current::zero())
                 }
                 None => s.amplitude,
@@ -592,6 +596,21 @@ impl<'a, T: Real> Iterator for PulseTimes<'a, T> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The ramp fraction `num/den` (whole numbers up to 256) divided in f32 is the f64
+    /// quotient rounded to f32, for every fraction up to 1024/1024: a correctly
+    /// rounded f32 quotient of small whole numbers is never within the f64 rounding
+    /// error (2^-53, relative) of an f32 rounding midpoint.
+    #[test]
+    fn ramp_fraction_in_f32_equals_the_f64_quotient_rounded() {
+        for den in 1u32..=1024 {
+            for num in 0..=den {
+                let f32_quotient = num as f32 / den as f32;
+                let f64_rounded = (f64::from(num) / f64::from(den)) as f32;
+                assert_eq!(f32_quotient.to_bits(), f64_rounded.to_bits(), "{num}/{den}");
+            }
+        }
+    }
 
     fn s(start_us: u64, pw: f64, amp: f64, hz: f64) -> Sample<f64> {
         Sample {

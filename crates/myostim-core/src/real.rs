@@ -98,6 +98,15 @@ pub trait Real:
     fn period_us(self) -> Option<u64> {
         period_us_f64(self.to_f64())
     }
+
+    /// A time of `us` µs in seconds: `us × 10^-6` taken in `f64`, then rounded to the
+    /// type (the value of `Micros::seconds`). The default computes in `f64`; `f32`
+    /// overrides it below 2^24 µs (16.7 s) with one hardware division of the same value
+    /// ([`micros_to_seconds_f32_exact`]).
+    #[inline]
+    fn micros_to_seconds(us: u64) -> Self {
+        Self::from_f64(us as f64 * 1.0e-6)
+    }
 }
 
 impl Real for f32 {
@@ -171,6 +180,10 @@ impl Real for f32 {
     #[inline]
     fn period_us(self) -> Option<u64> {
         period_us_f32_exact(self).or_else(|| period_us_f64(f64::from(self)))
+    }
+    #[inline]
+    fn micros_to_seconds(us: u64) -> Self {
+        micros_to_seconds_f32_exact(us).unwrap_or_else(|| (us as f64 * 1.0e-6) as f32)
     }
 }
 
@@ -309,6 +322,19 @@ fn round_scaled_u32_f32_exact(x: f32, scale: u32) -> Option<u32> {
     })
 }
 
+/// [`Real::micros_to_seconds`] for `f32` in one `f32` division, where that is the same
+/// value: below 2^24 both `us` and 10^6 are exact in `f32`, so `us / 10^6` is the
+/// correctly rounded quotient `q`. The `f64` product `us × 10^-6` is within `2^-52·q` of
+/// `q`, while `q` is at least `2^-39·q` from every rounding midpoint of `f32` (a
+/// midpoint `m = odd·2^(E-24)` with `q < 2^(E+1) ≤ 2^5` gives
+/// `us − m·10^6 = (us·2^(18-E) − odd·5^6)·2^(E-18)`, a non-zero multiple of
+/// `2^(E-18)`), so rounding the `f64` product to `f32` also gives the correctly rounded
+/// `q`. `None` from 2^24 µs: the caller uses `f64`.
+#[inline]
+fn micros_to_seconds_f32_exact(us: u64) -> Option<f32> {
+    (us < 1 << 24).then(|| us as u32 as f32 / 1.0e6)
+}
+
 /// [`Real::period_us`] in `f64`: the reference formulation.
 #[inline]
 pub(crate) fn period_us_f64(f: f64) -> Option<u64> {
@@ -398,6 +424,29 @@ fn sin_cos_f32(x: f32) -> Option<(f32, f32)> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The `f32` division against the `f64` reference on every µs below 2^24 (16.7 s),
+    /// and the fallback above.
+    #[test]
+    fn f32_micros_to_seconds_matches_the_f64_reference_bit_for_bit() {
+        let reference = |us: u64| (us as f64 * 1.0e-6) as f32;
+        for us in 0..(1u64 << 24) {
+            let fast = micros_to_seconds_f32_exact(us);
+            assert_eq!(
+                fast.map(f32::to_bits),
+                Some(reference(us).to_bits()),
+                "{us} µs"
+            );
+        }
+        for us in [1 << 24, (1 << 24) + 1, 123_456_789_012, u64::MAX] {
+            assert_eq!(micros_to_seconds_f32_exact(us), None);
+            assert_eq!(
+                <f32 as Real>::micros_to_seconds(us).to_bits(),
+                reference(us).to_bits()
+            );
+        }
+        assert_eq!(<f64 as Real>::micros_to_seconds(30_303), 30_303.0 * 1.0e-6);
+    }
 
     /// The exact integer path of `f32` against the `f64` reference, on every `f32` of a
     /// stride through the whole bit space (NaNs, infinities, subnormals, negatives and
