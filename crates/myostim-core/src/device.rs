@@ -46,6 +46,13 @@ pub struct DevicePattern {
     pub limits: Option<Limits>,
 }
 
+impl Default for DevicePattern {
+    /// [`DevicePattern::new`].
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
 /// Why bytes were rejected.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum DecodeError {

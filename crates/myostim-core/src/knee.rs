@@ -23,12 +23,21 @@
 //!   inside RK4's stability region (|λ·h| < 2.78 on the real axis): the model is not
 //!   stiff at this step, and an explicit method is exact enough and cheap.
 //! * **Pulse events.** Πc is discontinuous at a pulse and has kinks at `τc` and
-//!   `τc + τr` after it. A step is split at every pulse instant (integer µs, exact) and at
-//!   both kinks, so that RK4 only ever integrates over an interval where Πc is a
-//!   polynomial of degree ≤ 1. At a pulse instant the pulse is applied (Πc restarts at 1,
-//!   α set from its width) before integrating on. The sub-interval ends come from the
-//!   pattern only, never from the state, so the sequence of operations is fixed for a
-//!   given pattern: the run is deterministic.
+//!   `τc + τr` after it. A step is split at every pulse instant inside it (integer µs,
+//!   exact), where the pulse is applied (Πc restarts at 1, α set from its width) before
+//!   integrating on: RK4 never integrates across a jump. A step with no pulse inside is
+//!   also split at the first kink of Πc inside it, so that RK4 integrates over intervals
+//!   where Πc is a polynomial of degree ≤ 1. Πc is continuous at a kink (only its slope
+//!   changes, by ∓1/τr), so a kink that is not split at — a second kink in the same
+//!   step, or a kink in a step that holds a pulse (rare: a kink is τc or τc + τr after
+//!   the channel's last pulse) — only lowers that one step's local error to order h³;
+//!   the rule bounds the work per step at two RK4 sub-intervals plus one per pulse
+//!   inside it (the firmware's budget, docs/firmware.md). A kink within
+//!   [`KINK_SNAP_S`] of a sub-interval's end is not split at either: an `f32` kink time
+//!   `τ − (t − t_pulse)` is only known to a few ns, and splitting there would integrate
+//!   a sub-interval of a few ns. The sub-interval ends come from the pattern only, never
+//!   from the state, so the sequence of operations is fixed for a given pattern: the
+//!   run is deterministic.
 //! * **Guards.** No allocation, no panic. The CE strain-rate denominator is floored
 //!   (see [`crate::muscle`]); a slack series element is set back to `Fc = 0` after a step;
 //!   both are counted in [`SimStats`]. A non-finite state stops the run with
@@ -471,18 +480,21 @@ impl<'a, T: Real> MuscleDriver<'a, T> {
         self.since0 = self.since_t0(t0).map(|s| (t0, s));
     }
 
-    /// Seconds since the last pulse at time `t0 + local` (negative: none yet).
-    #[inline]
-    fn since(&self, t0: Micros, local: T) -> T {
-        match self.since_t0(t0) {
-            Some(s0) => s0 + local,
-            None => -T::one(),
-        }
-    }
-
     #[inline]
     fn drive(&self, p: &MuscleParams<T>, t0: Micros, local: T) -> Drive<T> {
-        let pi = p.pi_c(self.since(t0, local));
+        self.drive_from(p, self.since_t0(t0), local)
+    }
+
+    /// [`MuscleDriver::drive`] with `since0 = self.since_t0(t0)` given (the eight
+    /// evaluations of an RK4 sub-interval share it): Πc at `since0 + local` seconds
+    /// after the last pulse (none yet: Πc = 0).
+    #[inline]
+    fn drive_from(&self, p: &MuscleParams<T>, since0: Option<T>, local: T) -> Drive<T> {
+        let since = match since0 {
+            Some(s0) => s0 + local,
+            None => -T::one(),
+        };
+        let pi = p.pi_c(since);
         Drive {
             alpha: if pi > T::zero() {
                 self.alpha
@@ -493,13 +505,14 @@ impl<'a, T: Real> MuscleDriver<'a, T> {
         }
     }
 
-    /// The next kink of Πc strictly after `local` and before `h` (s, step-local).
+    /// The next kink of Πc more than [`KINK_SNAP_S`] after `local` and before `h` (s,
+    /// step-local).
     fn next_kink(&self, p: &MuscleParams<T>, t0: Micros, local: T, h: T) -> Option<T> {
         let since0 = self.since_t0(t0)?;
-        let eps = T::from_f64(1.0e-9);
+        let snap = T::from_f64(KINK_SNAP_S);
         for k in [p.tau_c, p.tau_c + p.tau_r] {
             let at = k - since0;
-            if at > local + eps && at < h - eps {
+            if at > local + snap && at < h - snap {
                 return Some(at);
             }
         }
@@ -548,6 +561,11 @@ pub struct KneeSimulator<'a, T: Real = f64> {
 
 /// The most sub-intervals one step may be split into; a bound on the work per step.
 const MAX_SPLITS: usize = 32;
+
+/// A kink of Πc closer than this (s) to a sub-interval's ends does not split it: 0.1 µs,
+/// below the µs resolution of the pulse clock and above the `f32` rounding of a kink's
+/// time (a few ns for kinks up to 2 s after a pulse).
+pub const KINK_SNAP_S: f64 = 1.0e-7;
 
 impl<'a, T: Real> KneeSimulator<'a, T> {
     /// Checks the model, the pattern, the channel mapping and the settings, and sets the
@@ -627,11 +645,12 @@ impl<'a, T: Real> KneeSimulator<'a, T> {
     }
 
     /// The time derivative of the state at step-local time `local` (s after `t0`).
-    fn rhs(&mut self, s: &KneeState<T>, t0: Micros, local: T) -> KneeState<T> {
+    /// `since` holds each muscle's [`MuscleDriver::since_t0`] at the step's start.
+    fn rhs(&mut self, s: &KneeState<T>, since: (Option<T>, Option<T>), local: T) -> KneeState<T> {
         let p = &self.params;
         let theta_dot = s.theta_dot;
-        let dq = self.quadriceps.drive(&p.quadriceps, t0, local);
-        let dh = self.hamstrings.drive(&p.hamstrings, t0, local);
+        let dq = self.quadriceps.drive_from(&p.quadriceps, since.0, local);
+        let dh = self.hamstrings.drive_from(&p.hamstrings, since.1, local);
         // L̇q = r1·θ̇, L̇h = −r2·θ̇.
         let q = muscle::derivatives(
             &p.quadriceps,
@@ -673,10 +692,11 @@ impl<'a, T: Real> KneeSimulator<'a, T> {
         let half = h * T::from_f64(0.5);
         let mid = a + half;
         let y = self.state;
-        let k1 = self.rhs(&y, t0, a);
-        let k2 = self.rhs(&y.axpy(half, &k1), t0, mid);
-        let k3 = self.rhs(&y.axpy(half, &k2), t0, mid);
-        let k4 = self.rhs(&y.axpy(h, &k3), t0, b);
+        let since = (self.quadriceps.since_t0(t0), self.hamstrings.since_t0(t0));
+        let k1 = self.rhs(&y, since, a);
+        let k2 = self.rhs(&y.axpy(half, &k1), since, mid);
+        let k3 = self.rhs(&y.axpy(half, &k2), since, mid);
+        let k4 = self.rhs(&y.axpy(h, &k3), since, b);
         let sixth = h / T::from_f64(6.0);
         let two = T::from_f64(2.0);
         let sum = k1.axpy(two, &k2).axpy(two, &k3).axpy(T::one(), &k4);
@@ -703,6 +723,10 @@ impl<'a, T: Real> KneeSimulator<'a, T> {
         // Step-local time (s) and the µs offset of the last pulse instant reached.
         let mut local = T::zero();
         let mut reached_us: u64 = 0;
+        // At most one kink split, and none in a step with a pulse inside (module docs).
+        let inside = |o: Option<u64>| o.is_some_and(|o| o > 0 && o < h_us);
+        let mut kink_split = !(inside(self.quadriceps.pulse_offset(t0, h_us))
+            || inside(self.hamstrings.pulse_offset(t0, h_us)));
         for _ in 0..MAX_SPLITS {
             // Apply the pulses due at the instant reached (a pulse at the step's end
             // belongs to the next step, where its offset is 0).
@@ -723,18 +747,22 @@ impl<'a, T: Real> KneeSimulator<'a, T> {
             self.quadriceps.prepare(t0);
             self.hamstrings.prepare(t0);
             // The end of this sub-interval: the nearest of the step's end, the next
-            // pulse inside the step, and the kinks of Πc.
+            // pulse inside the step, and (once per step, in a step without a pulse
+            // inside) the first kink of Πc.
             let mut end = h;
-            for k in [
-                self.quadriceps
-                    .next_kink(&self.params.quadriceps, t0, local, h),
-                self.hamstrings
-                    .next_kink(&self.params.hamstrings, t0, local, h),
-            ]
-            .into_iter()
-            .flatten()
-            {
-                end = end.min(k);
+            if kink_split {
+                for k in [
+                    self.quadriceps
+                        .next_kink(&self.params.quadriceps, t0, local, h),
+                    self.hamstrings
+                        .next_kink(&self.params.hamstrings, t0, local, h),
+                ]
+                .into_iter()
+                .flatten()
+                {
+                    end = end.min(k);
+                    kink_split = false;
+                }
             }
             let next_pulse = [
                 self.quadriceps.pulse_offset(t0, h_us),
@@ -832,4 +860,81 @@ pub fn simulate<T: Real>(
         }
     }
     Ok(sim.stats())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::pattern::{Channel, Sample};
+    use crate::units::{Current, Frequency, PulseWidth};
+
+    fn sample(hz: f32) -> Sample<f32> {
+        Sample {
+            start: Micros(0),
+            pulse_width: PulseWidth::new(300.0).unwrap(),
+            amplitude: Current::new(40.0).unwrap(),
+            frequency: Frequency::new(hz).unwrap(),
+        }
+    }
+
+    /// Per step: (sub-intervals, pulses applied inside or at its end) of the f32 model.
+    fn steps(hz: [f32; 2], end_us: u64) -> std::vec::Vec<(u64, u64)> {
+        let s = [[sample(hz[0])], [sample(hz[1])]];
+        let ch = [Channel::new(&s[0]), Channel::new(&s[1])];
+        let pattern = Pattern {
+            channels: &ch,
+            end: Micros(end_us),
+        };
+        let inputs = MuscleInputs {
+            quadriceps: Some(0),
+            hamstrings: Some(1),
+        };
+        let mut k = KneeSimulator::new(
+            &KneeParams::<f32>::default(),
+            &pattern,
+            inputs,
+            &SimConfig::default(),
+        )
+        .unwrap();
+        let mut out = std::vec::Vec::new();
+        loop {
+            let before = k.stats();
+            if !k.step().unwrap() {
+                break;
+            }
+            let after = k.stats();
+            out.push((
+                after.substeps - before.substeps,
+                after.pulses - before.pulses,
+            ));
+        }
+        out
+    }
+
+    /// On-grid trains (20 Hz, 25 Hz: pulses and the kinks of Πc on the 1 ms grid) never
+    /// split a step, although the f32 kink times miss the grid by a few ns.
+    #[test]
+    fn on_grid_kinks_do_not_split_steps() {
+        let s = steps([20.0, 25.0], 1_000_000);
+        assert_eq!(s.len(), 1000);
+        assert!(s.iter().all(|&(n, _)| n == 1), "{s:?}");
+    }
+
+    /// Off-grid trains (33 Hz and 1e6/25 200 Hz: pulses and kinks between grid points;
+    /// in the step from 50 ms the hamstrings pulse at 50.400 ms, 97 µs after the
+    /// quadriceps' Πc kink 20 ms after its pulse at 30.303 ms): at most two
+    /// sub-intervals per step plus one per further pulse, and there are steps split at a
+    /// pulse and steps split at a kink.
+    #[test]
+    fn work_per_step_is_bounded_by_the_pulses_inside() {
+        let s = steps([33.0, 1.0e6 / 25_200.0], 1_000_000);
+        assert_eq!(s[50], (2, 1));
+        assert!(
+            s.iter().all(|&(n, p)| n <= 2 + p.saturating_sub(1)),
+            "{s:?}"
+        );
+        assert!(s.iter().any(|&(n, p)| n == 2 && p == 0));
+        assert!(s.iter().any(|&(n, p)| n == 2 && p >= 1));
+        assert!(s.iter().all(|&(n, p)| n <= 2 || p >= 2));
+    }
 }

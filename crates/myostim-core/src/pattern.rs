@@ -475,11 +475,15 @@ impl<'a, T: Real> PulseTimes<'a, T> {
             match self.active_at(from, t) {
                 Some((i, s)) => {
                     n += 1;
+                    // The same sample has the same period (`period` is the cursor
+                    // sample's on entry): computed again only for a new sample.
+                    if i != from {
+                        period = match s.frequency.period_us() {
+                            Some(p) => p,
+                            None => break,
+                        };
+                    }
                     from = i;
-                    period = match s.frequency.period_us() {
-                        Some(p) => p,
-                        None => break,
-                    };
                 }
                 None => break,
             }

@@ -183,7 +183,10 @@ impl Real for f32 {
     }
     #[inline]
     fn micros_to_seconds(us: u64) -> Self {
-        micros_to_seconds_f32_exact(us).unwrap_or_else(|| (us as f64 * 1.0e-6) as f32)
+        match micros_to_seconds_f32_exact(us) {
+            Some(s) => s,
+            None => (us as f64 * 1.0e-6) as f32,
+        }
     }
 }
 
