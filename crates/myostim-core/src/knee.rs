@@ -44,7 +44,7 @@
 //!   [`SimError::Diverged`].
 
 use crate::muscle::{self, check_range, Drive, MuscleParams, MuscleState, ParamError};
-use crate::pattern::{Channel, Pattern, PatternError, Pulse, PulseTimes};
+use crate::pattern::{Channel, Pattern, PatternError, Pulse, PulseTimes, TrainShape};
 use crate::units::{Micros, PulseWidth};
 use crate::Real;
 
@@ -451,7 +451,20 @@ struct MuscleDriver<'a, T: Real> {
 
 impl<'a, T: Real> MuscleDriver<'a, T> {
     fn new(channel: Option<Channel<'a, T>>, end: Micros) -> Self {
-        let mut pulses = channel.map(|c| c.pulses(end));
+        // The model uses the pulses' instants and widths only: the amplitude ramps (which
+        // scale amplitudes, never move or drop a pulse) are left out of its stream, so
+        // finding the next pulse skips the ramp's look-ahead.
+        let mut pulses = channel.map(|c| {
+            Channel {
+                samples: c.samples,
+                train: TrainShape {
+                    ramp_up_pulses: 0,
+                    ramp_down_pulses: 0,
+                    ..c.train
+                },
+            }
+            .pulses(end)
+        });
         let next = pulses.as_mut().and_then(Iterator::next);
         MuscleDriver {
             channel,
@@ -646,6 +659,9 @@ impl<'a, T: Real> KneeSimulator<'a, T> {
 
     /// The time derivative of the state at step-local time `local` (s after `t0`).
     /// `since` holds each muscle's [`MuscleDriver::since_t0`] at the step's start.
+    // Always inlined into `rk4`: the stages' states stay in FPU registers instead of
+    // being returned through memory (about 250 instructions per RK4 on the MCU).
+    #[inline(always)]
     fn rhs(&mut self, s: &KneeState<T>, since: (Option<T>, Option<T>), local: T) -> KneeState<T> {
         let p = &self.params;
         let theta_dot = s.theta_dot;

@@ -128,7 +128,7 @@ impl Real for f32 {
     fn sin(self) -> Self {
         match sin_cos_f32(self) {
             Some((s, _)) => s,
-            None => libm::sinf(self),
+            None => sinf_beyond(self),
         }
     }
     /// As [`Real::sin`].
@@ -248,6 +248,15 @@ impl Real for f64 {
 // integer code that is exact (the rounding helpers) or within a stated error (sine and
 // cosine); being plain f32 and integer arithmetic, they give the same bits on every
 // platform, so the host's f32 and the MCU's f32 agree bit for bit.
+
+/// `libm::sinf` (computed in `f64`), out of line: the fallback of [`Real::sin`] beyond
+/// |x| = 8192 rad, kept out of the callers' code (the knee's right-hand side is inlined
+/// into its RK4).
+#[cold]
+#[inline(never)]
+fn sinf_beyond(x: f32) -> f32 {
+    libm::sinf(x)
+}
 
 /// [`Real::round_scaled_u32`] in `f64`: the reference formulation.
 #[inline]
