@@ -7,6 +7,10 @@ use myostim_host::identify::protocol::{simulate_protocol, Noise, Protocol, Proto
 use myostim_host::identify::sim::{knee_angles, pattern_from_columns};
 use myostim_host::identify::{identify, Identified, Step};
 use myostim_host::model::{get_param, param_names};
+use myostim_host::simulate::{simulate_knee, SimOptions};
+use myostim_host::synthesis::criteria::criteria;
+use myostim_host::synthesis::reference::quintic_reference;
+use myostim_host::synthesis::{synthesize, Status, Strategy, SynthesisOptions, WEIGHTING1};
 
 /// The "subject": the default model with every identified parameter moved away from
 /// the default (which serves as the prior, the starting point of the identification).
@@ -344,4 +348,62 @@ fn a_protocol_folder_round_trips_and_bad_files_are_named_by_line_and_column() {
     let e = Protocol::load(&dir).unwrap_err().to_string();
     assert!(e.contains("column 2 ('pulse_width_us'): 500"), "{e}");
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Strategy 1 (tracking from rest to 45° in 5 s, weighting1, n = 20, 20 Hz) synthesised
+/// on `model`, its pattern then played on the subject at 1 ms: the NRMSD (%, eq. 19) and
+/// RMS error (°) of the subject's trajectory against the quintic from the subject's own
+/// rest angle (88°) to the target, and the synthesis status.
+fn tracking_on_subject(model: &KneeParams<f64>) -> (f64, f64, Status) {
+    let mut o = SynthesisOptions {
+        strategy: Strategy::Tracking,
+        weights: WEIGHTING1,
+        ..Default::default()
+    };
+    o.task.final_angle_deg = CLOSED_LOOP_TARGET_DEG;
+    let s = synthesize(model, &o, &mut |_| {}).unwrap();
+    let truth = subject();
+    let traj = simulate_knee(&truth, &s.pattern, o.duration_s, &SimOptions::default()).unwrap();
+    let reference = quintic_reference(
+        &traj.t_s,
+        o.duration_s,
+        truth.joint.rest_angle.to_degrees(),
+        CLOSED_LOOP_TARGET_DEG,
+    );
+    let c = criteria(&traj, Some(&reference));
+    (c.nrmsd_percent.unwrap(), c.rms_error_deg.unwrap(), s.status)
+}
+
+const CLOSED_LOOP_TARGET_DEG: f64 = 45.0;
+
+/// Closing the loop with the synthesis (issue 7): identify the subject from a noisy
+/// protocol ([`Noise::REALISTIC`], seed 1), synthesise tracking on the identified model,
+/// play the pattern on the subject. Seen (docs/identification.md): 1.34 % (seeds 1–5 and
+/// 11: 1.34–1.70 %), against 1.30 % for the same synthesis on the subject itself and
+/// 22.0 % on the default model (the prior, i.e. no identification).
+#[test]
+fn tracking_synthesised_on_the_identified_model_tracks_the_subject() {
+    let p = protocol(Noise::REALISTIC, 1);
+    let id = identify(Step::All, &p, &KneeParams::default()).unwrap();
+    let (identified, rms, status) = tracking_on_subject(&id.model);
+    let (prior, prior_rms, prior_status) = tracking_on_subject(&KneeParams::default());
+    let (oracle, _, oracle_status) = tracking_on_subject(&subject());
+    for s in [status, prior_status, oracle_status] {
+        assert_eq!(s, Status::Converged);
+    }
+    // Bound: about 1.5× the worst NRMSD seen over seven seeds.
+    assert!(
+        identified < 2.5,
+        "identified model: NRMSD {identified:.2} % (RMS {rms:.2}°) on the subject"
+    );
+    // Within 0.6 percentage points of a synthesis that knows the subject exactly.
+    assert!(
+        identified - oracle < 0.6,
+        "identified {identified:.2} % vs the subject's own model {oracle:.2} %"
+    );
+    // The prior model tracks the subject far worse.
+    assert!(
+        prior > 5.0 * identified,
+        "prior model: NRMSD {prior:.2} % (RMS {prior_rms:.2}°) vs identified {identified:.2} %"
+    );
 }
