@@ -407,3 +407,60 @@ fn tracking_synthesised_on_the_identified_model_tracks_the_subject() {
         "prior model: NRMSD {prior:.2} % (RMS {prior_rms:.2}°) vs identified {identified:.2} %"
     );
 }
+
+/// Keeps the recruitment contractions whose width is within `range` (µs).
+fn recruitment_widths(mut p: Protocol, range: std::ops::RangeInclusive<f64>) -> Protocol {
+    let r = p.recruitment.as_mut().unwrap();
+    let keep: Vec<usize> = (0..r.pulse_width_us.len())
+        .filter(|&i| range.contains(&r.pulse_width_us[i]))
+        .collect();
+    for v in [
+        &mut r.angle_deg,
+        &mut r.pulse_width_us,
+        &mut r.frequency_hz,
+        &mut r.torque_n_m,
+    ] {
+        *v = keep.iter().map(|&i| v[i]).collect();
+    }
+    p
+}
+
+#[test]
+fn recruitment_widths_that_do_not_span_the_curve_are_refused() {
+    // The subject's curve: c2 = 7, c3 = 0.5 (inflexion at 210 µs of 420 µs).
+    // Widths 20–100 µs with noise: an unchecked fit gives c2 ≈ 22.7, c3 ≈ 0.056,
+    // Fcm ≈ 30 N, a curve that is at 45 % of its plateau at 20 µs.
+    let foot_only = recruitment_widths(protocol(Noise::REALISTIC, 1), 20.0..=100.0);
+    let e = id_error(Step::Recruitment, &foot_only);
+    assert!(
+        e.contains("quadriceps.recruitment_slope_c2")
+            && e.contains("quadriceps.recruitment_inflexion_c3")
+            && e.contains("(20–100 µs) do not span")
+            && e.contains("smallest width (20 µs)"),
+        "{e}"
+    );
+    // Noise-free up to 200 µs: the fit is exact, but the plateau was not measured.
+    let no_plateau = recruitment_widths(protocol(Noise::NONE, 1), 20.0..=200.0);
+    let e = id_error(Step::Recruitment, &no_plateau);
+    assert!(
+        e.contains("do not span") && e.contains("largest width (200 µs) it is at 4"),
+        "{e}"
+    );
+    // Only the top of the curve (from 240 µs, where it is at 62 % of its plateau).
+    let top_only = recruitment_widths(protocol(Noise::NONE, 1), 240.0..=420.0);
+    let e = id_error(Step::Recruitment, &top_only);
+    assert!(
+        e.contains("smallest width (240 µs)") && !e.contains("largest width"),
+        "{e}"
+    );
+    // 60–360 µs spans it (7.6 % → 92 % of the plateau): accepted, c2 and c3 within 1 %.
+    let spanning = recruitment_widths(protocol(Noise::NONE, 1), 60.0..=360.0);
+    let q = identify(Step::Recruitment, &spanning, &KneeParams::default())
+        .unwrap()
+        .model
+        .quadriceps;
+    assert!(
+        (q.c2 - 7.0).abs() < 0.07 && (q.c3 - 0.5).abs() < 0.005,
+        "{q:?}"
+    );
+}

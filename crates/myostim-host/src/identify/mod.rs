@@ -20,7 +20,9 @@
 //!   model (series element stretch included) is then fitted for `b`, the muscle-tendon
 //!   rest length `L0` (which sets the optimal angle) and the torque scale `Fcm`.
 //! * **(d) recruitment** — isometric plateau torques at several pulse widths at the
-//!   optimal angle: `c2`, `c3` and the scale `Fcm`.
+//!   optimal angle: `c2`, `c3` and the scale `Fcm`. The measured widths must span the
+//!   fitted curve, from at most 20 % of its plateau to at least 80 %, or the step is
+//!   refused ([`RECRUITMENT_FOOT`]).
 //! * **(e) mechanical** — the dynamic trial (knee free, a stimulation profile, the
 //!   goniometer's angle): bounded nonlinear least squares of the simulated trajectory
 //!   for `Fcm`, `Kcm`, `Uc`, `Ur`.
@@ -736,6 +738,7 @@ fn recruitment(trial: &IsometricTrial, model: &mut KneeParams<f64>) -> Result<St
             iso_residuals(trial, &m)
         },
     )?;
+    check_recruitment_span(&active, fit.x[1], fit.x[2], q.pw_max.us())?;
     model.quadriceps.f_cm = fit.x[0];
     model.quadriceps.c2 = fit.x[1];
     model.quadriceps.c3 = fit.x[2];
@@ -749,6 +752,52 @@ fn recruitment(trial: &IsometricTrial, model: &mut KneeParams<f64>) -> Result<St
             q.c1
         )],
     ))
+}
+
+/// The fitted recruitment curve must lie at or below [`RECRUITMENT_FOOT`] of its plateau
+/// at the smallest measured pulse width and at or above [`RECRUITMENT_PLATEAU`] at the
+/// largest: otherwise the data do not span the curve (only its foot, or only its top,
+/// was measured) and c2, c3 (and the scale Fcm) are extrapolations. From widths on the
+/// foot alone, noisy torques can be fitted by a steep curve that saturates within the
+/// data (seen: widths 20–100 µs of a subject with c2 = 7, c3 = 0.5 gave c2 = 22.7,
+/// c3 = 0.056, Fcm = 30 N), which this check refuses because that curve is already at
+/// 45 % of its plateau at 20 µs.
+pub const RECRUITMENT_FOOT: f64 = 0.2;
+/// See [`RECRUITMENT_FOOT`].
+pub const RECRUITMENT_PLATEAU: f64 = 0.8;
+
+/// Refuses a recruitment fit (c2, c3; widths in µs) whose curve the measured non-zero
+/// widths `active` do not span, from its foot to its plateau.
+fn check_recruitment_span(active: &[f64], c2: f64, c3: f64, pw_max_us: f64) -> Result<()> {
+    let lo = active.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = active.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let frac = |w: f64| myostim_core::muscle::recruitment(w, pw_max_us, 1.0, c2, c3);
+    let (f_lo, f_hi) = (frac(lo), frac(hi));
+    let foot = f_lo <= RECRUITMENT_FOOT;
+    let top = f_hi >= RECRUITMENT_PLATEAU;
+    if foot && top {
+        return Ok(());
+    }
+    let mut why = Vec::new();
+    if !foot {
+        why.push(format!(
+            "at the smallest width ({lo} µs) it is already at {:.0} % of its plateau (at most {:.0} % needed: measure below the motor threshold too)",
+            100.0 * f_lo,
+            100.0 * RECRUITMENT_FOOT
+        ));
+    }
+    if !top {
+        why.push(format!(
+            "at the largest width ({hi} µs) it is at {:.0} % of its plateau (at least {:.0} % needed: measure up to where the torque stops rising)",
+            100.0 * f_hi,
+            100.0 * RECRUITMENT_PLATEAU
+        ));
+    }
+    Err(Error::Identification(format!(
+        "quadriceps.recruitment_slope_c2, quadriceps.recruitment_inflexion_c3: the recruitment trial's pulse widths ({lo}–{hi} µs) do not span the recruitment curve, so c2 and c3 would be extrapolated: the fitted curve (c2 = {c2:.3}, c3 = {c3:.3}, inflexion at {:.0} µs): {}",
+        c3 * pw_max_us,
+        why.join("; and ")
+    )))
 }
 
 fn dynamic_pattern(d: &AngleTrial) -> Result<crate::pattern::StimPattern> {
