@@ -7,6 +7,10 @@ use myostim_host::identify::protocol::{simulate_protocol, Noise, Protocol, Proto
 use myostim_host::identify::sim::{knee_angles, pattern_from_columns};
 use myostim_host::identify::{identify, Identified, Step};
 use myostim_host::model::{get_param, param_names};
+use myostim_host::simulate::{simulate_knee, SimOptions};
+use myostim_host::synthesis::criteria::criteria;
+use myostim_host::synthesis::reference::quintic_reference;
+use myostim_host::synthesis::{synthesize, Status, Strategy, SynthesisOptions, WEIGHTING1};
 
 /// The "subject": the default model with every identified parameter moved away from
 /// the default (which serves as the prior, the starting point of the identification).
@@ -344,4 +348,119 @@ fn a_protocol_folder_round_trips_and_bad_files_are_named_by_line_and_column() {
     let e = Protocol::load(&dir).unwrap_err().to_string();
     assert!(e.contains("column 2 ('pulse_width_us'): 500"), "{e}");
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Strategy 1 (tracking from rest to 45° in 5 s, weighting1, n = 20, 20 Hz) synthesised
+/// on `model`, its pattern then played on the subject at 1 ms: the NRMSD (%, eq. 19) and
+/// RMS error (°) of the subject's trajectory against the quintic from the subject's own
+/// rest angle (88°) to the target, and the synthesis status.
+fn tracking_on_subject(model: &KneeParams<f64>) -> (f64, f64, Status) {
+    let mut o = SynthesisOptions {
+        strategy: Strategy::Tracking,
+        weights: WEIGHTING1,
+        ..Default::default()
+    };
+    o.task.final_angle_deg = CLOSED_LOOP_TARGET_DEG;
+    let s = synthesize(model, &o, &mut |_| {}).unwrap();
+    let truth = subject();
+    let traj = simulate_knee(&truth, &s.pattern, o.duration_s, &SimOptions::default()).unwrap();
+    let reference = quintic_reference(
+        &traj.t_s,
+        o.duration_s,
+        truth.joint.rest_angle.to_degrees(),
+        CLOSED_LOOP_TARGET_DEG,
+    );
+    let c = criteria(&traj, Some(&reference));
+    (c.nrmsd_percent.unwrap(), c.rms_error_deg.unwrap(), s.status)
+}
+
+const CLOSED_LOOP_TARGET_DEG: f64 = 45.0;
+
+/// Closing the loop with the synthesis (issue 7): identify the subject from a noisy
+/// protocol ([`Noise::REALISTIC`], seed 1), synthesise tracking on the identified model,
+/// play the pattern on the subject. Seen (docs/identification.md): 1.34 % (seeds 1–5 and
+/// 11: 1.34–1.70 %), against 1.30 % for the same synthesis on the subject itself and
+/// 22.0 % on the default model (the prior, i.e. no identification).
+#[test]
+fn tracking_synthesised_on_the_identified_model_tracks_the_subject() {
+    let p = protocol(Noise::REALISTIC, 1);
+    let id = identify(Step::All, &p, &KneeParams::default()).unwrap();
+    let (identified, rms, status) = tracking_on_subject(&id.model);
+    let (prior, prior_rms, prior_status) = tracking_on_subject(&KneeParams::default());
+    let (oracle, _, oracle_status) = tracking_on_subject(&subject());
+    for s in [status, prior_status, oracle_status] {
+        assert_eq!(s, Status::Converged);
+    }
+    // Bound: about 1.5× the worst NRMSD seen over seven seeds.
+    assert!(
+        identified < 2.5,
+        "identified model: NRMSD {identified:.2} % (RMS {rms:.2}°) on the subject"
+    );
+    // Within 0.6 percentage points of a synthesis that knows the subject exactly.
+    assert!(
+        identified - oracle < 0.6,
+        "identified {identified:.2} % vs the subject's own model {oracle:.2} %"
+    );
+    // The prior model tracks the subject far worse.
+    assert!(
+        prior > 5.0 * identified,
+        "prior model: NRMSD {prior:.2} % (RMS {prior_rms:.2}°) vs identified {identified:.2} %"
+    );
+}
+
+/// Keeps the recruitment contractions whose width is within `range` (µs).
+fn recruitment_widths(mut p: Protocol, range: std::ops::RangeInclusive<f64>) -> Protocol {
+    let r = p.recruitment.as_mut().unwrap();
+    let keep: Vec<usize> = (0..r.pulse_width_us.len())
+        .filter(|&i| range.contains(&r.pulse_width_us[i]))
+        .collect();
+    for v in [
+        &mut r.angle_deg,
+        &mut r.pulse_width_us,
+        &mut r.frequency_hz,
+        &mut r.torque_n_m,
+    ] {
+        *v = keep.iter().map(|&i| v[i]).collect();
+    }
+    p
+}
+
+#[test]
+fn recruitment_widths_that_do_not_span_the_curve_are_refused() {
+    // The subject's curve: c2 = 7, c3 = 0.5 (inflexion at 210 µs of 420 µs).
+    // Widths 20–100 µs with noise: an unchecked fit gives c2 ≈ 22.7, c3 ≈ 0.056,
+    // Fcm ≈ 30 N, a curve that is at 45 % of its plateau at 20 µs.
+    let foot_only = recruitment_widths(protocol(Noise::REALISTIC, 1), 20.0..=100.0);
+    let e = id_error(Step::Recruitment, &foot_only);
+    assert!(
+        e.contains("quadriceps.recruitment_slope_c2")
+            && e.contains("quadriceps.recruitment_inflexion_c3")
+            && e.contains("(20–100 µs) do not span")
+            && e.contains("smallest width (20 µs)"),
+        "{e}"
+    );
+    // Noise-free up to 200 µs: the fit is exact, but the plateau was not measured.
+    let no_plateau = recruitment_widths(protocol(Noise::NONE, 1), 20.0..=200.0);
+    let e = id_error(Step::Recruitment, &no_plateau);
+    assert!(
+        e.contains("do not span") && e.contains("largest width (200 µs) it is at 4"),
+        "{e}"
+    );
+    // Only the top of the curve (from 240 µs, where it is at 62 % of its plateau).
+    let top_only = recruitment_widths(protocol(Noise::NONE, 1), 240.0..=420.0);
+    let e = id_error(Step::Recruitment, &top_only);
+    assert!(
+        e.contains("smallest width (240 µs)") && !e.contains("largest width"),
+        "{e}"
+    );
+    // 60–360 µs spans it (7.6 % → 92 % of the plateau): accepted, c2 and c3 within 1 %.
+    let spanning = recruitment_widths(protocol(Noise::NONE, 1), 60.0..=360.0);
+    let q = identify(Step::Recruitment, &spanning, &KneeParams::default())
+        .unwrap()
+        .model
+        .quadriceps;
+    assert!(
+        (q.c2 - 7.0).abs() < 0.07 && (q.c3 - 0.5).abs() < 0.005,
+        "{q:?}"
+    );
 }
