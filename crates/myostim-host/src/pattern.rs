@@ -268,6 +268,24 @@ impl StimPattern {
             .collect()
     }
 
+    /// Runs `f` on the core's borrowed form of the pattern, its values converted to `T`
+    /// (as [`StimPattern::cast_samples`] converts them).
+    pub fn with_core<T: Real, R>(&self, f: impl FnOnce(&Pattern<'_, T>) -> R) -> R {
+        let samples = self.cast_samples::<T>();
+        let channels: Vec<Channel<'_, T>> = samples
+            .iter()
+            .zip(&self.channels)
+            .map(|(s, c)| Channel {
+                samples: s,
+                train: c.train,
+            })
+            .collect();
+        f(&Pattern {
+            channels: &channels,
+            end: self.end,
+        })
+    }
+
     /// The channel index of a muscle, if the pattern stimulates it.
     pub fn channel_of(&self, muscle: &str) -> Option<usize> {
         self.channels.iter().position(|c| c.muscle == muscle)

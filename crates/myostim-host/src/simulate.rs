@@ -3,7 +3,6 @@
 use std::io::Write;
 
 use myostim_core::knee::{self, KneeOutput, KneeParams, MuscleInputs, SimConfig, SimStats};
-use myostim_core::pattern::{Channel, Pattern};
 use myostim_core::units::Micros;
 use myostim_core::Real;
 
@@ -268,19 +267,6 @@ pub fn simulate_knee_in<T: Real>(
     }
     let inputs = knee_inputs(pattern)?;
     let params_t: KneeParams<T> = params.cast();
-    let samples = pattern.cast_samples::<T>();
-    let channels: Vec<Channel<'_, T>> = samples
-        .iter()
-        .zip(&pattern.channels)
-        .map(|(s, c)| Channel {
-            samples: s,
-            train: c.train,
-        })
-        .collect();
-    let core = Pattern {
-        channels: &channels,
-        end: pattern.end,
-    };
     let initial_angle = match options.initial_angle_deg {
         Some(a) if !a.is_finite() => {
             return Err(Error::Settings(format!("initial angle {a}°: not finite")))
@@ -296,16 +282,19 @@ pub fn simulate_knee_in<T: Real>(
     let rows = (duration.0 / options.step_us.max(1)) / u64::from(options.output_every) + 2;
     let mut traj = Trajectory::default();
     traj.t_s.reserve(rows as usize);
-    let stats = knee::simulate(
-        &params_t,
-        &core,
-        inputs,
-        &config,
-        duration,
-        options.output_every,
-        |o| traj.push(o),
-    )
-    .map_err(Error::Simulation)?;
+    let stats = pattern
+        .with_core(|core| {
+            knee::simulate(
+                &params_t,
+                core,
+                inputs,
+                &config,
+                duration,
+                options.output_every,
+                |o| traj.push(o),
+            )
+        })
+        .map_err(Error::Simulation)?;
     traj.stats = stats;
     Ok(traj)
 }

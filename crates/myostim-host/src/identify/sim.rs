@@ -12,7 +12,6 @@
 
 use myostim_core::knee::{self, KneeParams, MuscleInputs, SimConfig, SimStats};
 use myostim_core::muscle::{self, Drive, MuscleParams, MuscleState};
-use myostim_core::pattern::{Channel, Pattern};
 use myostim_core::units::{Micros, PulseWidth};
 use myostim_core::Real;
 
@@ -162,19 +161,6 @@ pub fn knee_angles_with_stats<T: Real>(
     let duration = Micros::from_seconds(t_end)
         .filter(|d| d.0 > 0)
         .ok_or_else(|| Error::Identification(format!("trial of {t_end} s: too short")))?;
-    let samples = pattern.cast_samples::<T>();
-    let channels: Vec<Channel<'_, T>> = samples
-        .iter()
-        .zip(&pattern.channels)
-        .map(|(s, c)| Channel {
-            samples: s,
-            train: c.train,
-        })
-        .collect();
-    let core = Pattern {
-        channels: &channels,
-        end: pattern.end,
-    };
     let inputs = MuscleInputs {
         quadriceps: pattern.channel_of("quadriceps"),
         hamstrings: pattern.channel_of("hamstrings"),
@@ -186,11 +172,14 @@ pub fn knee_angles_with_stats<T: Real>(
     };
     let mut t_out = Vec::with_capacity(duration.0 as usize / 1000 + 2);
     let mut th = Vec::with_capacity(duration.0 as usize / 1000 + 2);
-    let stats = knee::simulate(params, &core, inputs, &config, duration, 1, |o| {
-        t_out.push(o.t.as_seconds_f64());
-        th.push(o.theta);
-    })
-    .map_err(Error::Simulation)?;
+    let stats = pattern
+        .with_core(|core| {
+            knee::simulate(params, core, inputs, &config, duration, 1, |o| {
+                t_out.push(o.t.as_seconds_f64());
+                th.push(o.theta);
+            })
+        })
+        .map_err(Error::Simulation)?;
     let deg = T::from_f64(180.0 / core::f64::consts::PI);
     let mut out = Vec::with_capacity(times_s.len());
     let mut i = 0usize;
