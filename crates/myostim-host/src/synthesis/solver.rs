@@ -124,6 +124,10 @@ pub struct Settings {
     pub initial_penalty: f64,
     /// Largest penalty.
     pub max_penalty: f64,
+    /// Between exact Jacobians, update the last one with the secant of each step
+    /// (sparse Broyden, see [`solve`]) instead of evaluating it again. Stationarity is
+    /// only ever declared on an exact Jacobian.
+    pub secant_updates: bool,
 }
 
 impl Default for Settings {
@@ -135,6 +139,7 @@ impl Default for Settings {
             tolerance: 1e-6,
             initial_penalty: 10.0,
             max_penalty: 1e5,
+            secant_updates: true,
         }
     }
 }
@@ -201,6 +206,8 @@ pub fn solve(
     let mut x = x0.to_vec();
     clamp(&mut x);
     let mut lin = problem.evaluate(&x, true)?;
+    // True while `lin`'s Jacobians are exact (not secant-updated).
+    let mut exact = true;
     let mut evals = (1, 0);
     let mut rho = settings.initial_penalty;
     let mut radius = settings.initial_radius;
@@ -234,6 +241,13 @@ pub fn solve(
         let predicted = merit - model_merit(&lin, &step, rho, m);
         let step_norm = step.iter().fold(0.0f64, |a, d| a.max(d.abs()));
         if predicted <= settings.tolerance * (1.0 + merit.abs()) || step_norm < 1e-9 {
+            if !exact {
+                // Stationary on a secant model: decide on the exact one.
+                lin = problem.evaluate(&x, true)?;
+                evals.0 += 1;
+                exact = true;
+                continue;
+            }
             if lin.violation() <= 1.0 {
                 status = Status::Converged;
                 progress(&Iteration {
@@ -267,14 +281,40 @@ pub fn solve(
         let ratio = actual / predicted;
         let accepted = ratio > 0.1;
         if accepted {
+            // A step the model predicted well keeps the model, secant-updated; a
+            // poorly predicted one (or secant updates off) gets an exact Jacobian.
+            let secant = settings.secant_updates && ratio >= SECANT_RATIO;
+            let taken: Vec<f64> = trial.iter().zip(&x).map(|(t, v)| t - v).collect();
             x = trial;
-            lin = problem.evaluate(&x, true)?;
-            evals.0 += 1;
+            match trial_lin {
+                Ok(mut t) if secant => {
+                    t.jr = std::mem::take(&mut lin.jr);
+                    t.jh = std::mem::take(&mut lin.jh);
+                    t.jg = std::mem::take(&mut lin.jg);
+                    secant_update(&mut t.jr, &lin.r, &t.r, &taken, m);
+                    secant_update(&mut t.jh, &lin.h, &t.h, &taken, m);
+                    secant_update(&mut t.jg, &lin.g, &t.g, &taken, m);
+                    lin = t;
+                    exact = false;
+                }
+                _ => {
+                    lin = problem.evaluate(&x, true)?;
+                    evals.0 += 1;
+                    exact = true;
+                }
+            }
             if ratio > 0.75 && step_norm > 0.8 * radius {
                 radius = (2.0 * radius).min(settings.max_radius);
             } else if ratio < 0.25 {
                 radius = 0.5 * step_norm;
             }
+        } else if !exact {
+            // Rejected on a secant model: retry from the same point on the exact one,
+            // the radius halved.
+            lin = problem.evaluate(&x, true)?;
+            evals.0 += 1;
+            exact = true;
+            radius = 0.5 * radius.min(2.0 * step_norm);
         } else {
             radius = 0.25 * step_norm;
         }
@@ -304,6 +344,38 @@ pub fn solve(
         evaluations: evals,
         qp_seconds,
     })
+}
+
+/// Accepted steps whose actual/predicted merit decrease is at least this keep the
+/// secant-updated model; below it the Jacobian is evaluated exactly.
+const SECANT_RATIO: f64 = 0.5;
+
+/// The sparse Broyden (Schubert) update of a row-major Jacobian `j` (`m` columns) after
+/// the step `s` took the rows from `f_old` to `f_new`: each row is corrected, within its
+/// own non-zero pattern, by the least change that makes it reproduce its secant
+/// `f_new − f_old = J·s`. The non-zero pattern is that of the last exact Jacobian (an
+/// output at time t does not depend on samples that start after t: those entries stay
+/// 0).
+fn secant_update(j: &mut [f64], f_old: &[f64], f_new: &[f64], s: &[f64], m: usize) {
+    for ((ji, fo), fnew) in j.chunks_exact_mut(m).zip(f_old).zip(f_new) {
+        let mut pred = 0.0;
+        let mut ss = 0.0;
+        for (a, d) in ji.iter().zip(s) {
+            if *a != 0.0 {
+                pred += a * d;
+                ss += d * d;
+            }
+        }
+        if ss <= 0.0 {
+            continue;
+        }
+        let c = (fnew - fo - pred) / ss;
+        for (a, d) in ji.iter_mut().zip(s) {
+            if *a != 0.0 {
+                *a += c * d;
+            }
+        }
+    }
 }
 
 /// The linear model of the merit at step `d`: Σ (r + J·d)² + ρ·(Σ|h + H·d| + Σ max(0, g + G·d)).
@@ -522,6 +594,44 @@ mod tests {
         assert!(s.x[1] <= 0.8 + 1e-12, "{s:?}");
         let x0 = (7f64.sqrt() - 1.0) / 2.0;
         assert!(s.cost <= (1.0 - x0) * (1.0 - x0) + 1e-3, "{s:?}");
+    }
+
+    #[test]
+    fn secant_update_reproduces_the_step_and_keeps_the_zeros() {
+        // Two rows, three columns; row 1 does not depend on column 2 (a structural 0).
+        let mut j = vec![1.0, 2.0, 3.0, 4.0, 5.0, 0.0];
+        let s = [0.5, -1.0, 2.0];
+        let (f_old, f_new) = ([1.0, 2.0], [8.0, -3.0]);
+        secant_update(&mut j, &f_old, &f_new, &s, 3);
+        for i in 0..2 {
+            let js: f64 = j[i * 3..i * 3 + 3].iter().zip(&s).map(|(a, b)| a * b).sum();
+            assert!((js - (f_new[i] - f_old[i])).abs() < 1e-12, "row {i}: {js}");
+        }
+        assert_eq!(j[5], 0.0);
+    }
+
+    #[test]
+    fn secant_and_exact_jacobians_reach_the_same_minimum() {
+        let run = |secant_updates| {
+            solve(
+                &Rosen { constrained: true },
+                &[-1.2, 0.5],
+                &[-5.0, -5.0],
+                &[5.0, 0.8],
+                &Settings {
+                    max_radius: 5.0,
+                    max_iterations: 200,
+                    initial_penalty: 1.0,
+                    secant_updates,
+                    ..Default::default()
+                },
+                &mut |_| {},
+            )
+            .unwrap()
+        };
+        let (a, b) = (run(true), run(false));
+        assert_eq!((a.status, b.status), (Status::Converged, Status::Converged));
+        assert!((a.cost - b.cost).abs() < 1e-6, "{a:?} {b:?}");
     }
 
     /// x0 = 1 and x0 = 2 at once: infeasible, reported as a status.
