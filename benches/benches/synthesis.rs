@@ -1,5 +1,7 @@
 //! One pattern synthesis on the default knee (n = 20 samples per muscle, 5 s, 20 Hz):
-//! strategy 1 (tracking, weighting1) and strategy 3 (point-to-point), target 45°; and
+//! strategy 1 (tracking, weighting1) and strategy 3 (point-to-point), target 45°, each
+//! with secant updates between exact Jacobians (the default) and with an exact Jacobian
+//! at every accepted step (`_exact_jacobians`); and
 //! one exact Jacobian of the simulation (40 variables, dual numbers), the unit of work
 //! of every solver iteration. The scipy baseline is `benches/python/synthesis_baseline.py`.
 //!
@@ -28,18 +30,31 @@ fn bench_synthesis(c: &mut Criterion) {
     let mut g = c.benchmark_group("synthesis_n20_5s");
     g.sample_size(10);
     g.measurement_time(Duration::from_secs(20));
-    for s in [Strategy::Tracking, Strategy::PointToPoint] {
-        let o = options(s);
+    // Each strategy as configured by default (secant updates between exact Jacobians)
+    // and, side by side in the same run, with an exact Jacobian at every accepted step.
+    for (s, secant) in [
+        (Strategy::Tracking, true),
+        (Strategy::Tracking, false),
+        (Strategy::PointToPoint, true),
+        (Strategy::PointToPoint, false),
+    ] {
+        let mut o = options(s);
+        o.solver.secant_updates = secant;
+        let name = if secant {
+            s.name().to_string()
+        } else {
+            format!("{}_exact_jacobians", s.name())
+        };
         let r = synthesize(&params, &o, &mut |_| {}).unwrap();
         eprintln!(
-            "{}: status {}, {} iterations, cost {:.6}, simulations {:?}",
-            s.name(),
+            "{name}: status {}, {} iterations, cost {:.6}, simulations {:?}, qp {:.3} s",
             r.status.name(),
             r.iterations,
             r.cost,
-            r.evaluations
+            r.evaluations,
+            r.qp_seconds
         );
-        g.bench_function(s.name(), |b| {
+        g.bench_function(name.as_str(), |b| {
             b.iter(|| {
                 synthesize(&params, black_box(&o), &mut |_| {})
                     .unwrap()

@@ -208,6 +208,8 @@ pub fn solve(
     let mut lin = problem.evaluate(&x, true)?;
     // True while `lin`'s Jacobians are exact (not secant-updated).
     let mut exact = true;
+    // Secant-model steps rejected in a row.
+    let mut secant_rejections = 0;
     let mut evals = (1, 0);
     let mut rho = settings.initial_penalty;
     let mut radius = settings.initial_radius;
@@ -280,6 +282,7 @@ pub fn solve(
         };
         let ratio = actual / predicted;
         let accepted = ratio > 0.1;
+        let was_exact = exact;
         if accepted {
             // A step the model predicted well keeps the model, secant-updated; a
             // poorly predicted one (or secant updates off) gets an exact Jacobian.
@@ -303,18 +306,32 @@ pub fn solve(
                     exact = true;
                 }
             }
-            if ratio > 0.75 && step_norm > 0.8 * radius {
+            secant_rejections = 0;
+            // The region grows only on an exact model's good steps (a secant model is
+            // trusted no further than the region it was built in).
+            if ratio > 0.75 && step_norm > 0.8 * radius && was_exact {
                 radius = (2.0 * radius).min(settings.max_radius);
             } else if ratio < 0.25 {
                 radius = 0.5 * step_norm;
             }
+        } else if !exact && secant_rejections == 0 {
+            // Rejected on a secant model: learn the secant of the rejected step and
+            // retry in a smaller region; a second rejection in a row gets the exact
+            // Jacobian.
+            if let Ok(t) = &trial_lin {
+                let tried: Vec<f64> = trial.iter().zip(&x).map(|(t, v)| t - v).collect();
+                secant_update(&mut lin.jr, &lin.r, &t.r, &tried, m);
+                secant_update(&mut lin.jh, &lin.h, &t.h, &tried, m);
+                secant_update(&mut lin.jg, &lin.g, &t.g, &tried, m);
+            }
+            secant_rejections += 1;
+            radius = 0.5 * step_norm;
         } else if !exact {
-            // Rejected on a secant model: retry from the same point on the exact one,
-            // the radius halved.
             lin = problem.evaluate(&x, true)?;
             evals.0 += 1;
             exact = true;
-            radius = 0.5 * radius.min(2.0 * step_norm);
+            secant_rejections = 0;
+            radius = 0.5 * step_norm;
         } else {
             radius = 0.25 * step_norm;
         }
