@@ -491,3 +491,133 @@ fn bad_inputs_name_the_problem_and_where() {
     let e = ds.select_muscles(&["soleus_r"]).unwrap_err().to_string();
     assert!(e.contains("no muscle 'soleus_r'"), "{e}");
 }
+
+/// The cost `Σ w_a·a² + Σ w_o·To²` of a CF1–CF3 answer (dimensionless).
+fn qp_cost(fd: &myostim_host::coactuation::FrameData, a: &[f64], to: &[f64]) -> f64 {
+    let m: f64 = a
+        .iter()
+        .zip(&fd.activation_weight)
+        .map(|(x, w)| w * x * x)
+        .sum();
+    let o: f64 = to
+        .iter()
+        .zip(&fd.torque_weight)
+        .map(|(x, w)| w * x * x)
+        .sum();
+    m + o
+}
+
+/// The largest torque-equality residual of an answer (N·m).
+fn residual(fd: &myostim_host::coactuation::FrameData, a: &[f64], to: &[f64]) -> f64 {
+    (0..fd.moment_nm.len())
+        .map(|k| {
+            let m: f64 = (0..a.len())
+                .map(|j| fd.arm_m[j][k] * (a[j] * fd.force_per_activation_n[j] + fd.passive_n[j]))
+                .sum();
+            (m + to[k] - fd.moment_nm[k]).abs()
+        })
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn the_fast_path_agrees_with_clarabel_at_every_frame() {
+    use myostim_host::coactuation::{frame_data, FrameSolver};
+    // CF1–CF3 through the fast path (dual Newton, warm-started frame to frame) against
+    // Clarabel alone, frame by frame over the cycle, both force models, with and
+    // without the assist constraint, 15 and 43 muscles. Same status at every frame;
+    // at solved frames the cost to 1e-5 relative and never above Clarabel's beyond its
+    // relative gap tolerance 1e-9 plus 1e-10 (the rounding of a cost ~1e-3),
+    // for CF1 and CF3 (unique optima) activations to 2e-4 and orthosis torques to
+    // 2e-3 N·m. CF4 is always Clarabel.
+    let dir = data_dir();
+    let all = dir.join("extra_all_right_leg_muscles.csv");
+    let mut fast_frames = 0usize;
+    let mut fallback_solved = 0usize;
+    let mut cases = 0usize;
+    let (mut worst_cost, mut worst_a, mut worst_to) = (0.0f64, 0.0f64, 0.0f64);
+    for muscles in [None, Some(all.as_path())] {
+        let d = Dataset::load_csv_dir(&dir, muscles, None).unwrap();
+        let c = capacity(&d);
+        let spans: Vec<Vec<usize>> = (0..d.muscles.len())
+            .map(|j| {
+                (0..3)
+                    .filter(|&k| d.kinematics.moment_arm_m[j][k].iter().any(|r| *r != 0.0))
+                    .collect()
+            })
+            .collect();
+        for cost in [Cost::Cf1, Cost::Cf2, Cost::Cf3] {
+            for force_model in [ForceModel::Scaled, ForceModel::Strict] {
+                if muscles.is_some() && force_model == ForceModel::Strict {
+                    continue;
+                }
+                for assist in [true, false] {
+                    let o = CoactOptions {
+                        cost,
+                        force_model,
+                        assist,
+                        ..CoactOptions::default()
+                    };
+                    let mut fast = FrameSolver::new(spans.clone(), 3, false);
+                    let mut reference = FrameSolver::new(spans.clone(), 3, false);
+                    reference.set_fast_path(false);
+                    for i in 0..d.frames() {
+                        let fd = frame_data(&d, &c, &o, i).unwrap();
+                        let x = fast.solve(&fd).unwrap();
+                        let y = reference.solve(&fd).unwrap();
+                        assert!(!y.fast);
+                        let at = format!("{cost:?} {force_model:?} assist {assist} frame {i}");
+                        assert_eq!(x.status.is_solved(), y.status.is_solved(), "{at}");
+                        assert_eq!(x.status, y.status, "{at}");
+                        cases += 1;
+                        if !x.status.is_solved() {
+                            continue;
+                        }
+                        if x.fast {
+                            fast_frames += 1;
+                        } else {
+                            fallback_solved += 1;
+                        }
+                        let (cx, cy) = (
+                            qp_cost(&fd, &x.activation, &x.orthosis_nm),
+                            qp_cost(&fd, &y.activation, &y.orthosis_nm),
+                        );
+                        let rel = (cx - cy).abs() / cy.abs().max(1e-12);
+                        worst_cost = worst_cost.max(rel);
+                        assert!(rel <= 1e-5, "{at}: cost {cx} vs Clarabel {cy}");
+                        // Never worse than the interior point beyond its own gap.
+                        assert!(
+                            cx <= cy * (1.0 + 1e-9) + 1e-10,
+                            "{at}: cost {cx} > {cy}; residuals {:e} vs {:e}; a {:?} vs {:?}; To {:?} vs {:?}",
+                            residual(&fd, &x.activation, &x.orthosis_nm),
+                            residual(&fd, &y.activation, &y.orthosis_nm),
+                            x.activation, y.activation, x.orthosis_nm, y.orthosis_nm
+                        );
+                        if cost == Cost::Cf2 {
+                            // CF2's weights vanish with the velocities, so its optimum
+                            // is not unique there: the cost is what must agree.
+                            continue;
+                        }
+                        for (p, q) in x.activation.iter().zip(&y.activation) {
+                            worst_a = worst_a.max((p - q).abs());
+                            assert!((p - q).abs() <= 2e-4, "{at}: a {p} vs {q}");
+                        }
+                        for (p, q) in x.orthosis_nm.iter().zip(&y.orthosis_nm) {
+                            worst_to = worst_to.max((p - q).abs());
+                            assert!((p - q).abs() <= 2e-3, "{at}: To {p} vs {q} N·m");
+                        }
+                    }
+                }
+            }
+        }
+    }
+    eprintln!(
+        "{cases} frames compared; {fast_frames} solved by the fast path, {fallback_solved} by the fallback; \
+         worst relative cost difference {worst_cost:.2e}, activation {worst_a:.2e}, torque {worst_to:.2e} N·m"
+    );
+    // The fast path carries the solved frames of the scaled model: it must not be
+    // falling back silently.
+    assert!(
+        fast_frames > 10 * fallback_solved.max(1),
+        "{fast_frames} vs {fallback_solved}"
+    );
+}

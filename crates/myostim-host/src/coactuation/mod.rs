@@ -43,6 +43,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod data;
+pub(crate) mod dense;
 pub mod fatigue;
 pub mod fes;
 pub mod output;

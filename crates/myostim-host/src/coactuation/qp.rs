@@ -13,12 +13,18 @@
 //! non-zero somewhere in the cycle) and on the cost, so one solver is set up per run and
 //! its data are replaced frame by frame (`update_P/q/A/b`), which skips the symbolic
 //! factorisation after the first frame.
+//!
+//! CF1–CF3 first go through the fast path ([`super::dense`], a dual Newton method
+//! warm-started from the previous frame); Clarabel runs only when the fast path does not
+//! certify the optimum (an infeasible frame, a zero weight), and stays the reference
+//! ([`FrameSolver::set_fast_path`] turns the fast path off). CF4 always runs on Clarabel.
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
 
+use super::dense::{DualNewton, SeparableQp};
 use crate::{Error, Result};
 
 /// The numbers of one frame's problem.
@@ -95,8 +101,12 @@ pub struct FrameAnswer {
     pub activation: Vec<f64>,
     /// Orthosis torques (N·m, within bounds; NaN when not solved).
     pub orthosis_nm: Vec<f64>,
-    /// Interior-point iterations.
+    /// Solver iterations: Newton steps of the fast path, or Clarabel's interior-point
+    /// iterations (see [`FrameAnswer::fast`]).
     pub iterations: u32,
+    /// Whether the fast path (dual Newton, CF1–CF3) certified this answer; false when
+    /// it came from Clarabel.
+    pub fast: bool,
 }
 
 /// A reusable frame solver for a fixed structure.
@@ -117,6 +127,15 @@ pub struct FrameSolver {
     a_rowval: Vec<usize>,
     p_colptr: Vec<usize>,
     p_rowval: Vec<usize>,
+    /// The fast path (CF1–CF3) and whether it is used.
+    fast: DualNewton,
+    use_fast: bool,
+    f_h: Vec<f64>,
+    f_cols: Vec<f64>,
+    f_b: Vec<f64>,
+    f_lower: Vec<f64>,
+    f_upper: Vec<f64>,
+    f_x: Vec<f64>,
 }
 
 impl std::fmt::Debug for FrameSolver {
@@ -219,7 +238,56 @@ impl FrameSolver {
             a_rowval: rowval,
             p_colptr,
             p_rowval,
+            fast: DualNewton::new(nj),
+            use_fast: !minimax,
+            f_h: vec![0.0; nm + nj],
+            f_cols: vec![0.0; (nm + nj) * nj],
+            f_b: vec![0.0; nj],
+            f_lower: vec![0.0; nm + nj],
+            f_upper: vec![0.0; nm + nj],
+            f_x: vec![0.0; nm + nj],
         }
+    }
+
+    /// Uses the fast path for CF1–CF3 (`true`, the default) or Clarabel alone (`false`,
+    /// the reference). No effect for CF4, which always runs on Clarabel.
+    pub fn set_fast_path(&mut self, on: bool) {
+        self.use_fast = on && !self.minimax;
+    }
+
+    /// The fast path on frame `d`: the activations and orthosis torques (before the
+    /// equality projection) in `f_x`, and the Newton steps, or `None` if not certified.
+    fn solve_fast(&mut self, d: &FrameData) -> Option<u32> {
+        let (nm, nj) = (self.n_muscles, self.n_joints);
+        for j in 0..nm {
+            let c = d.force_per_activation_n[j];
+            self.f_h[j] = 2.0 * d.activation_weight[j];
+            for k in 0..nj {
+                self.f_cols[j * nj + k] = d.arm_m[j][k] * c;
+            }
+            self.f_lower[j] = 0.0;
+            self.f_upper[j] = 1.0;
+        }
+        for k in 0..nj {
+            let i = nm + k;
+            self.f_h[i] = 2.0 * d.torque_weight[k];
+            for r in 0..nj {
+                self.f_cols[i * nj + r] = if r == k { 1.0 } else { 0.0 };
+            }
+            let (lb, ub) = d.bounds_nm[k];
+            self.f_lower[i] = lb;
+            self.f_upper[i] = ub;
+            let passive: f64 = (0..nm).map(|j| d.arm_m[j][k] * d.passive_n[j]).sum();
+            self.f_b[k] = d.moment_nm[k] - passive;
+        }
+        let qp = SeparableQp {
+            h: &self.f_h,
+            cols: &self.f_cols,
+            b: &self.f_b,
+            lower: &self.f_lower,
+            upper: &self.f_upper,
+        };
+        self.fast.solve(&qp, &mut self.f_x)
     }
 
     /// Fills the work buffers from a frame, in the structure's order.
@@ -302,6 +370,18 @@ impl FrameSolver {
                 }
             }
         }
+        if self.use_fast {
+            if let Some(steps) = self.solve_fast(d) {
+                let activation: Vec<f64> = self.f_x[..nm].to_vec();
+                return Ok(FrameAnswer {
+                    status: FrameStatus::Solved,
+                    orthosis_nm: project_orthosis(d, &activation),
+                    activation,
+                    iterations: steps,
+                    fast: true,
+                });
+            }
+        }
         self.fill(d);
         let nvar = self.q.len();
         let m = self.b.len();
@@ -352,6 +432,7 @@ impl FrameSolver {
                 activation: vec![f64::NAN; nm],
                 orthosis_nm: vec![f64::NAN; nj],
                 iterations: sol.iterations,
+                fast: false,
             });
         }
         // Clamp the activations into [0, 1] (interior-point iterates may sit a rounding
@@ -359,23 +440,29 @@ impl FrameSolver {
         // that the equality holds to rounding; clamp it into its bounds, which moves it
         // by at most the solver's residual (checked by the caller).
         let activation: Vec<f64> = sol.x[..nm].iter().map(|a| a.clamp(0.0, 1.0)).collect();
-        let orthosis_nm = (0..nj)
-            .map(|k| {
-                let muscle: f64 = (0..nm)
-                    .map(|j| {
-                        d.arm_m[j][k]
-                            * (activation[j] * d.force_per_activation_n[j] + d.passive_n[j])
-                    })
-                    .sum();
-                let (lb, ub) = d.bounds_nm[k];
-                (d.moment_nm[k] - muscle).clamp(lb, ub)
-            })
-            .collect();
         Ok(FrameAnswer {
             status,
+            orthosis_nm: project_orthosis(d, &activation),
             activation,
-            orthosis_nm,
             iterations: sol.iterations,
+            fast: false,
         })
     }
+}
+
+/// Each orthosis torque from the torque equality given the activations, clamped into
+/// its bounds (which moves it by at most the solver's residual, checked by the caller).
+fn project_orthosis(d: &FrameData, activation: &[f64]) -> Vec<f64> {
+    let nm = activation.len();
+    (0..d.moment_nm.len())
+        .map(|k| {
+            let muscle: f64 = (0..nm)
+                .map(|j| {
+                    d.arm_m[j][k] * (activation[j] * d.force_per_activation_n[j] + d.passive_n[j])
+                })
+                .sum();
+            let (lb, ub) = d.bounds_nm[k];
+            (d.moment_nm[k] - muscle).clamp(lb, ub)
+        })
+        .collect()
 }
