@@ -78,9 +78,13 @@ impl DualNewton {
             }
         }
         let bscale = qp.b.iter().fold(0.0f64, |s, v| s.max(v.abs()));
-        let tol = 1e-12 * (1.0 + bscale);
+        let tol = 1e-10 * (1.0 + bscale);
         self.trial.copy_from_slice(&self.lambda);
         let mut g = dual(qp, m, &self.trial, x, &mut self.residual);
+        // The ridge, relative to the mean curvature: tiny (Newton) while steps succeed,
+        // raised (Levenberg–Marquardt) when the line search finds no ascent, as when
+        // too few variables are free for H to be well conditioned.
+        let mut ridge_scale = 1e-14;
         for it in 0..=MAX_NEWTON {
             let rmax = self.residual.iter().fold(0.0f64, |s, v| s.max(v.abs()));
             if !(rmax.is_finite() && g.is_finite()) {
@@ -117,7 +121,7 @@ impl DualNewton {
                     }
                 }
             }
-            let ridge = 1e-14 * all / m as f64 + 1e-300;
+            let ridge = ridge_scale * all / m as f64 + 1e-300;
             for r in 0..m {
                 self.hess[r * m + r] += ridge;
             }
@@ -131,19 +135,35 @@ impl DualNewton {
             if !(slope > 0.0) {
                 return None;
             }
-            // Armijo backtracking on the concave dual.
+            // Armijo backtracking on the concave dual; a step that finds no ascent is
+            // retried with a larger ridge, never accepted.
             self.base.copy_from_slice(&self.trial);
             let mut t = 1.0;
-            loop {
+            let accepted = loop {
                 for k in 0..m {
                     self.trial[k] = self.base[k] + t * self.step[k];
                 }
                 let gt = dual(qp, m, &self.trial, x, &mut self.residual);
-                if gt >= g + 1e-4 * t * slope || t < 1e-10 {
+                if gt >= g + 1e-4 * t * slope {
                     g = gt;
-                    break;
+                    break true;
+                }
+                if t < 1e-8 {
+                    break false;
                 }
                 t *= 0.5;
+            };
+            if accepted {
+                if t == 1.0 {
+                    ridge_scale = (ridge_scale * 1e-4).max(1e-14);
+                }
+            } else {
+                ridge_scale *= 1e4;
+                if ridge_scale > 1e2 {
+                    return None;
+                }
+                self.trial.copy_from_slice(&self.base);
+                g = dual(qp, m, &self.trial, x, &mut self.residual);
             }
         }
         None

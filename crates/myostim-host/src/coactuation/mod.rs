@@ -23,8 +23,11 @@
 //!   - CF4: `min max{a_j·c_j/max_t c_j, |To,k|/To,max,k}`, an LP in epigraph form.
 //!
 //!   `c_j` is the force per unit activation: `f*_j` (scaled) or `F_active,j` (strict).
-//!   Each frame is one Clarabel problem ([`qp`]). A frame that nothing can meet is
-//!   reported as [`FrameStatus::Infeasible`], never relaxed.
+//!   Each frame of CF1–CF3 is solved by a dual Newton method warm-started from the
+//!   previous frame (`dense`), with Clarabel ([`qp`]) as the reference and the fallback
+//!   whenever that does not certify the optimum; CF4 runs on Clarabel. A frame that
+//!   nothing can meet is reported as [`FrameStatus::Infeasible`] (Clarabel's
+//!   certificate), never relaxed.
 //! * Fatigue ([`fatigue`]): the cycle repeated for a duration with the delivered
 //!   force per unit activation scaled by ψ(t) (exponential, paper 3 eq. 18, or
 //!   Riener-type driven by each muscle's own activation, eq. 19), the split recomputed
@@ -374,7 +377,8 @@ pub struct CycleResult {
     pub max_effort: Vec<f64>,
     /// The largest |Σ r·F + To − T| over solved frames and joints (N·m).
     pub max_equality_residual_nm: f64,
-    /// Interior-point iterations, summed over frames.
+    /// Solver iterations summed over frames: Newton steps of the fast path (CF1–CF3) and
+    /// Clarabel's interior-point iterations where it ran.
     pub iterations: u64,
 }
 
