@@ -19,12 +19,12 @@
 //!
 //! Certificate: x(λ) satisfies stationarity, the box and complementary slackness by
 //! construction, so it is the optimum as soon as the equality residual is zero; the
-//! method reports success only when `‖A·x(λ) − b‖∞ ≤ 1e-12·(1 + ‖b‖∞)` N·m. Anything
+//! method reports success only when `‖A·x(λ) − b‖∞ ≤ 1e-10·(1 + ‖b‖∞)` N·m. Anything
 //! else (a weight h_i ≤ 0 on a variable with a non-degenerate box, no convergence in
 //! [`MAX_NEWTON`] steps — which is what an infeasible frame produces, its λ running
 //! off — or a non-finite number) returns `None` and the caller falls back to Clarabel,
-//! which certifies infeasibility or solves. The previous frame's λ warm-starts the next,
-//! so on a gait cycle most frames take 1–3 Newton steps.
+//! which certifies infeasibility or solves. The previous frame's certified λ warm-starts
+//! the next. A step without ascent is never taken: the ridge is raised instead.
 
 /// Newton steps before giving up (the caller then runs Clarabel).
 pub const MAX_NEWTON: u32 = 40;

@@ -52,7 +52,7 @@ pub struct FrameData {
 /// How a frame ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum FrameStatus {
-    /// Solved: certified by the fast path (equality residual ≤ 1e-12·(1 + ‖b‖∞) N·m
+    /// Solved: certified by the fast path (equality residual ≤ 1e-10·(1 + ‖b‖∞) N·m
     /// with the KKT conditions exact by construction) or to Clarabel's full accuracy.
     Solved,
     /// Solved to Clarabel's reduced accuracy.
