@@ -158,6 +158,10 @@ pub struct SynthesizeArgs {
     /// Write the simulated trajectory (CSV, 1 ms) here.
     #[arg(long)]
     pub trajectory: Option<PathBuf>,
+    /// Also write an MCAP recording (/synthesis/iterations; with a converged pattern also
+    /// /knee/state, /muscle/<name>/state and /stim/pulses).
+    #[arg(long, value_name = "FILE.mcap")]
+    pub record: Option<PathBuf>,
 }
 
 /// `myostim model …`
@@ -660,6 +664,9 @@ pub struct CoactuateArgs {
     /// Exit with code 1 (after writing the outputs) if any frame has no solution.
     #[arg(long)]
     pub fail_on_infeasible: bool,
+    /// Also write an MCAP recording (/coactuation/frame, /muscle/<name>/state).
+    #[arg(long, value_name = "FILE.mcap")]
+    pub record: Option<PathBuf>,
     /// Print the summary JSON on standard output.
     #[arg(long)]
     pub json: bool,

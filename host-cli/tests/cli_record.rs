@@ -378,3 +378,175 @@ fn validate_json_summary() {
     assert_eq!(v["channels"], serde_json::json!(["quadriceps"]));
     assert_eq!(v["duration_s"], 5.0);
 }
+
+fn read_csv(p: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let text = fs::read_to_string(p).unwrap();
+    let mut lines = text.lines();
+    let head: Vec<String> = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    let rows = lines
+        .map(|l| {
+            l.split(',')
+                .map(|x| x.parse().unwrap_or(f64::NAN))
+                .collect()
+        })
+        .collect();
+    (head, rows)
+}
+
+/// Equal within 1e-12 relative (what a JSON or CSV round trip of an f64 keeps), NaN = NaN.
+fn same(a: f64, b: f64) -> bool {
+    (a.is_nan() && b.is_nan()) || (a - b).abs() <= 1e-12 * a.abs().max(b.abs()).max(1.0)
+}
+
+#[test]
+fn synthesize_records_iterations_trajectory_and_pulses() {
+    use myostim_host::record::Recording;
+    let d = Scratch::new("synth");
+    let (out, report, rec) = (d.path("p.json"), d.path("r.json"), d.path("s.mcap"));
+    ok(&[
+        "synthesize",
+        "--quiet",
+        "--strategy",
+        "tracking",
+        "--samples",
+        "10",
+        "--out",
+        s(&out),
+        "--report",
+        s(&report),
+        "--record",
+        s(&rec),
+    ]);
+    let r = json(&fs::read_to_string(&report).unwrap());
+    let hist = r["history"].as_array().unwrap();
+    let recording = Recording::read(&rec).unwrap();
+    assert_eq!(recording.metadata["command"], "synthesize");
+    assert_eq!(recording.metadata["status"], "converged");
+    let topics: Vec<&str> = recording
+        .channels
+        .iter()
+        .map(|c| c.topic.as_str())
+        .collect();
+    assert_eq!(
+        topics,
+        [
+            "/synthesis/iterations",
+            "/knee/state",
+            "/muscle/quadriceps/state",
+            "/muscle/hamstrings/state",
+            "/stim/pulses"
+        ]
+    );
+    let it = recording.channel("/synthesis/iterations").unwrap();
+    assert_eq!(it.schema_name, "myostim.SynthesisIteration");
+    assert_eq!(it.log_time_ns.len(), hist.len());
+    assert!(
+        it.log_time_ns.windows(2).all(|w| w[0] <= w[1]),
+        "wall times in order"
+    );
+    for (key, field) in [
+        ("iteration", "iteration"),
+        ("cost", "cost"),
+        ("violation", "violation_tolerances"),
+        ("step", "step"),
+        ("radius", "trust_radius"),
+        ("penalty", "penalty"),
+    ] {
+        let col = it.numbers(field).unwrap();
+        for (h, &x) in hist.iter().zip(col) {
+            assert!(
+                same(h[key].as_f64().unwrap(), x),
+                "{field}: {} vs {x}",
+                h[key]
+            );
+        }
+    }
+    let acc = it.numbers("accepted").unwrap();
+    for (h, &x) in hist.iter().zip(acc) {
+        assert_eq!(h["accepted"].as_bool().unwrap(), x == 1.0);
+    }
+    // The 5 s trajectory at 1 ms, and the pulses the supervisor delivered.
+    let knee = recording.channel("/knee/state").unwrap();
+    assert_eq!(knee.log_time_ns.len(), 5001);
+    let final_deg = *knee.numbers("knee_flexion_deg").unwrap().last().unwrap();
+    assert!(
+        (final_deg - r["criteria"]["final_angle_deg"].as_f64().unwrap()).abs() < 1e-9,
+        "{final_deg}"
+    );
+    let pulses = recording.channel("/stim/pulses").unwrap();
+    assert_eq!(
+        pulses.log_time_ns.len() as u64,
+        r["supervisor"]["pulses"].as_u64().unwrap()
+    );
+}
+
+#[test]
+fn coactuate_records_frames_and_muscle_states() {
+    use myostim_host::record::{Column, Recording};
+    let d = Scratch::new("coact");
+    let (out, rec) = (d.path("out"), d.path("c.mcap"));
+    let data = repo("data/gait2392_walk");
+    ok(&[
+        "coactuate",
+        "--quiet",
+        "--data",
+        &data,
+        "--out",
+        s(&out),
+        "--record",
+        s(&rec),
+    ]);
+    let (head, rows) = read_csv(&out.join("activations.csv"));
+    let (ohead, orows) = read_csv(&out.join("orthosis.csv"));
+    let recording = Recording::read(&rec).unwrap();
+    let muscles = &head[3..];
+    assert_eq!(recording.channels.len(), 1 + muscles.len());
+    let frame = recording.channel("/coactuation/frame").unwrap();
+    assert_eq!(frame.schema_name, "myostim.CoactuationFrame");
+    assert_eq!(frame.log_time_ns.len(), rows.len());
+    assert_eq!(frame.log_time_ns[0], 0);
+    let status = frame.numbers("status_code").unwrap();
+    for (k, row) in rows.iter().enumerate() {
+        assert!(same(frame.numbers("t_s").unwrap()[k], row[0]));
+        assert_eq!(status[k], row[2], "frame {k}");
+        for (m, name) in muscles.iter().enumerate() {
+            let x = frame.numbers(&format!("{name}_activation")).unwrap()[k];
+            assert!(
+                same(x, row[3 + m]),
+                "{name} frame {k}: {x} vs {}",
+                row[3 + m]
+            );
+        }
+    }
+    // Orthosis and muscle torques per joint, as orthosis.csv has them.
+    for (c, h) in ohead.iter().enumerate().skip(3) {
+        let field = h
+            .replace("_muscle_Nm", "_muscles_N_m")
+            .replace("_Nm", "_N_m");
+        if h == "max_effort" {
+            continue;
+        }
+        let col = frame.numbers(&field).unwrap_or_else(|| panic!("{field}"));
+        for (k, row) in orows.iter().enumerate() {
+            assert!(same(col[k], row[c]), "{field} frame {k}");
+        }
+    }
+    for name in muscles {
+        let m = recording.channel(&format!("/muscle/{name}/state")).unwrap();
+        assert_eq!(m.log_time_ns, frame.log_time_ns);
+        let fields: Vec<&str> = m.fields.iter().map(|(f, _)| f.as_str()).collect();
+        assert_eq!(
+            fields,
+            ["t_s", "activation", "force_N", "stimulus_mA", "excitation"]
+        );
+        assert!(m
+            .fields
+            .iter()
+            .all(|(_, c)| matches!(c, Column::Numbers(_))));
+    }
+}

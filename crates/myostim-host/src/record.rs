@@ -20,8 +20,8 @@
 //! | `/muscle/<name>/state` | [`muscle_state_schema`] | [`record_trajectory`], muscle simulations |
 //! | `/stim/pulses` | [`pulse_schema`] | [`record_pulses`] (`pattern supervise`) |
 //! | `/safety/events` | [`event_schema`] | [`record_events`] (`pattern supervise`) |
-//! | `/synthesis/iterations` | [`synthesis_iteration_schema`] | synthesis |
-//! | `/coactuation/frame` | [`coactuation_frame_schema`] | co-actuation |
+//! | `/synthesis/iterations` | [`synthesis_iteration_schema`] | [`record_synthesis_iterations`] (`synthesize`) |
+//! | `/coactuation/frame` | [`coactuation_frame_schema`] | [`record_coactuation`] (`coactuate`) |
 
 use std::collections::BTreeMap;
 use std::io::Cursor;
@@ -259,12 +259,37 @@ pub fn event_schema() -> Schema {
     }
 }
 
-/// `/synthesis/iterations`: one iteration of a pattern synthesis; `criteria` are the
-/// objective's terms (unit-carrying name, description with unit).
+/// `/synthesis/iterations`: one iteration of a pattern synthesis's solver; `criteria` are
+/// further terms (unit-carrying name, description with unit) after the solver's own.
 pub fn synthesis_iteration_schema(criteria: &[(&str, &str)]) -> Schema {
     let mut f = vec![
-        Field::new("iteration", Kind::Integer, "iteration number (0-based)"),
-        num("cost", "the objective's value (dimensionless)"),
+        Field::new(
+            "iteration",
+            Kind::Integer,
+            "iteration number (from 1; the polishing rounds continue the count)",
+        ),
+        num(
+            "cost",
+            "the objective's value at the current point (deg²·s + s)",
+        ),
+        num(
+            "violation_tolerances",
+            "largest constraint violation, in tolerances (≤ 1: met)",
+        ),
+        num(
+            "step",
+            "largest component of the proposed step, |Δx|∞ (x = PW/PWmax, dimensionless)",
+        ),
+        num(
+            "trust_radius",
+            "trust-region radius after the iteration (x = PW/PWmax, dimensionless)",
+        ),
+        num("penalty", "the merit function's penalty ρ (dimensionless)"),
+        Field::new(
+            "accepted",
+            Kind::Integer,
+            "1 if the step was accepted, 0 if rejected (or the final check)",
+        ),
     ];
     f.extend(criteria.iter().map(|(n, d)| num(n, d)));
     Schema {
@@ -274,22 +299,72 @@ pub fn synthesis_iteration_schema(criteria: &[(&str, &str)]) -> Schema {
     }
 }
 
-/// `/coactuation/frame`: one instant of a co-actuated joint; per muscle its torque
-/// (`<m>_torque_N_m`) and activation (`<m>_activation`).
-pub fn coactuation_frame_schema(muscles: &[&str]) -> Schema {
+/// Records a synthesis's solver history on `/synthesis/iterations`; `t_ns[i]` is when
+/// iteration `i` ended (wall-clock ns since the synthesis started).
+pub fn record_synthesis_iterations(
+    rec: &mut Recorder,
+    history: &[crate::synthesis::solver::Iteration],
+    t_ns: &[u64],
+) -> Result<()> {
+    if history.len() != t_ns.len() {
+        return Err(rec_error(format!(
+            "/synthesis/iterations: {} iterations but {} times",
+            history.len(),
+            t_ns.len()
+        )));
+    }
+    let id = rec.add_channel("/synthesis/iterations", &synthesis_iteration_schema(&[]))?;
+    for (h, &t) in history.iter().zip(t_ns) {
+        rec.log(
+            id,
+            t,
+            &[
+                h.iteration.into(),
+                number(h.cost),
+                number(h.violation),
+                number(h.step),
+                number(h.radius),
+                number(h.penalty),
+                u8::from(h.accepted).into(),
+            ],
+        )?;
+    }
+    Ok(())
+}
+
+/// `/coactuation/frame`: one frame of a co-actuated gait cycle: its status, per joint the
+/// net moment and its share between orthosis and muscles (`<joint>_moment_N_m`,
+/// `<joint>_orthosis_N_m`, `<joint>_muscles_N_m`), and per muscle its activation
+/// (`<muscle>_activation`). Values of frames without a solution are `null`.
+pub fn coactuation_frame_schema(joints: &[&str], muscles: &[&str]) -> Schema {
     let mut f = vec![
-        num("t_s", "time since the start (s)"),
-        num("joint_torque_N_m", "joint torque required (N·m)"),
-        num(
-            "orthosis_torque_N_m",
-            "torque delivered by the orthosis (N·m)",
+        num("t_s", "time of the frame (s; the gait data's clock)"),
+        Field::new(
+            "status",
+            Kind::Text,
+            "solved, almost_solved, infeasible or failed",
+        ),
+        Field::new(
+            "status_code",
+            Kind::Integer,
+            "0 solved, 1 almost solved, 2 infeasible, 3 failed",
         ),
     ];
-    for m in muscles {
+    for j in joints {
         f.push(num(
-            &format!("{m}_torque_N_m"),
-            &format!("torque delivered by {m} (N·m)"),
+            &format!("{j}_moment_N_m"),
+            &format!("net {j} moment required (N·m)"),
         ));
+        f.push(num(
+            &format!("{j}_orthosis_N_m"),
+            &format!("torque delivered by the orthosis at {j} (N·m)"),
+        ));
+        f.push(num(
+            &format!("{j}_muscles_N_m"),
+            &format!("torque delivered by the muscles at {j}, Σ r·F (N·m)"),
+        ));
+    }
+    for m in muscles {
         f.push(num(
             &format!("{m}_activation"),
             &format!("activation of {m} (0–1)"),
@@ -297,9 +372,125 @@ pub fn coactuation_frame_schema(muscles: &[&str]) -> Schema {
     }
     Schema {
         name: "myostim.CoactuationFrame".into(),
-        description: "Joint torque shared between muscles and orthosis at one instant".into(),
+        description: "Joint moments shared between muscles and orthosis at one frame".into(),
         fields: f,
     }
+}
+
+/// A co-actuation run as series, for [`record_coactuation`]: `[joint][frame]` and
+/// `[muscle][frame]`, all on `t_s`.
+#[derive(Debug, Clone, Copy)]
+pub struct CoactuationSeries<'a> {
+    /// Joint names.
+    pub joints: &'a [String],
+    /// Muscle names.
+    pub muscles: &'a [String],
+    /// Frame times (s).
+    pub t_s: &'a [f64],
+    /// Status per frame.
+    pub status: &'a [crate::coactuation::qp::FrameStatus],
+    /// Net moments (N·m).
+    pub moment_nm: &'a [Vec<f64>],
+    /// Orthosis torques (N·m).
+    pub orthosis_nm: &'a [Vec<f64>],
+    /// Muscles' torques (N·m).
+    pub muscle_torque_nm: &'a [Vec<f64>],
+    /// Activations (0–1).
+    pub activation: &'a [Vec<f64>],
+    /// Forces (N).
+    pub force_n: &'a [Vec<f64>],
+    /// Fatigue factors ψ (0–1), for a fatigue run.
+    pub psi: Option<&'a [Vec<f64>]>,
+    /// FES profiles on the same frames.
+    pub fes: Option<&'a crate::coactuation::fes::FesProfiles>,
+}
+
+/// Records a co-actuation run: `/coactuation/frame` per frame, and per muscle
+/// `/muscle/<name>/state` (activation, force, and ψ and the FES stimulus and excitation
+/// when given). Log times count from the first frame.
+pub fn record_coactuation(rec: &mut Recorder, s: &CoactuationSeries<'_>) -> Result<()> {
+    let n = s.t_s.len();
+    let bad = |what: &str| {
+        rec_error(format!(
+            "co-actuation recording: {what} do not match the {n} frames"
+        ))
+    };
+    let per_frame = |v: &[Vec<f64>], k: usize| v.len() == k && v.iter().all(|r| r.len() == n);
+    if s.status.len() != n
+        || !per_frame(s.moment_nm, s.joints.len())
+        || !per_frame(s.orthosis_nm, s.joints.len())
+        || !per_frame(s.muscle_torque_nm, s.joints.len())
+    {
+        return Err(bad("the joint series"));
+    }
+    if !per_frame(s.activation, s.muscles.len())
+        || !per_frame(s.force_n, s.muscles.len())
+        || s.psi.is_some_and(|p| !per_frame(p, s.muscles.len()))
+        || s.fes.is_some_and(|f| {
+            !per_frame(&f.stimulus, s.muscles.len()) || !per_frame(&f.excitation, s.muscles.len())
+        })
+    {
+        return Err(bad("the muscle series"));
+    }
+    let joints: Vec<&str> = s.joints.iter().map(String::as_str).collect();
+    let muscles: Vec<&str> = s.muscles.iter().map(String::as_str).collect();
+    let frame = rec.add_channel(
+        "/coactuation/frame",
+        &coactuation_frame_schema(&joints, &muscles),
+    )?;
+    let stim_name = s.fes.map(|f| format!("stimulus_{}", f.unit));
+    let stim_desc = s
+        .fes
+        .map(|f| format!("FES stimulus that produces the activation ({})", f.unit));
+    let mut fields: Vec<(&str, &str)> = vec![
+        ("activation", "activation (0–1)"),
+        ("force_N", "force along the tendon (N)"),
+    ];
+    if s.psi.is_some() {
+        fields.push(("psi", "fatigue factor ψ (0–1; 1 = fresh)"));
+    }
+    if let (Some(n), Some(d)) = (&stim_name, &stim_desc) {
+        fields.push((n, d));
+        fields.push(("excitation", "FES excitation (0–1)"));
+    }
+    let state = muscle_state_schema(&fields);
+    let mut ids = Vec::new();
+    for m in &muscles {
+        ids.push(rec.add_channel(&format!("/muscle/{m}/state"), &state)?);
+    }
+    let t0 = s.t_s.first().copied().unwrap_or(0.0);
+    for k in 0..n {
+        let t = s.t_s[k];
+        let ns = ns_of_s(t - t0);
+        let mut v = vec![
+            number(t),
+            s.status[k].name().into(),
+            (s.status[k].code() as u8).into(),
+        ];
+        for j in 0..joints.len() {
+            v.push(number(s.moment_nm[j][k]));
+            v.push(number(s.orthosis_nm[j][k]));
+            v.push(number(s.muscle_torque_nm[j][k]));
+        }
+        v.extend(s.activation.iter().map(|a| number(a[k])));
+        rec.log(frame, ns, &v)?;
+        for (i, id) in ids.iter().enumerate() {
+            let mut v = vec![
+                number(t),
+                number(s.activation[i][k]),
+                number(s.force_n[i][k]),
+            ];
+            if let Some(p) = s.psi {
+                v.push(number(p[i][k]));
+            }
+            if let Some(f) = s.fes {
+                v.push(number(f.stimulus[i][k]));
+                v.push(number(f.excitation[i][k]));
+            }
+            rec.log(*id, ns, &v)?;
+        }
+    }
+    Ok(())
 }
 
 /// A channel added to a [`Recorder`].
@@ -823,7 +1014,7 @@ mod tests {
             pulse_schema(),
             event_schema(),
             synthesis_iteration_schema(&[("tracking_deg2", "tracking error (deg²)")]),
-            coactuation_frame_schema(&["quadriceps", "hamstrings"]),
+            coactuation_frame_schema(&["hip", "knee"], &["vasti", "hamstrings"]),
         ] {
             let text = serde_json::to_vec(&s.to_json_schema()).unwrap();
             let back = Schema::from_json_schema(&s.name, &text).unwrap();

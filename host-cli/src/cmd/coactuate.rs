@@ -11,6 +11,8 @@ use myostim_host::coactuation::output::{
 };
 use myostim_host::coactuation::{capacity, solve_cycle, CoactOptions, Cost, Dataset, ForceModel};
 
+use myostim_host::record::{record_coactuation, CoactuationSeries, Recorder};
+
 use crate::cli::{CoactuateArgs, CostKind, FatigueKind, ForceModelKind};
 
 pub fn run(args: &CoactuateArgs, quiet: bool) -> Result<()> {
@@ -64,7 +66,30 @@ pub fn run(args: &CoactuateArgs, quiet: bool) -> Result<()> {
         None => {
             let r = solve_cycle(&data, &cap, &opts)?;
             let fes = fes_profiles(&r.muscles, &r.t_s, &r.activation, &fes_opts)?;
+            let recording = match &args.record {
+                Some(path) => Some((
+                    path,
+                    recording(&CoactuationSeries {
+                        joints: &r.joints,
+                        muscles: &r.muscles,
+                        t_s: &r.t_s,
+                        status: &r.status,
+                        moment_nm: &r.moment_nm,
+                        orthosis_nm: &r.orthosis_nm,
+                        muscle_torque_nm: &r.muscle_torque_nm,
+                        activation: &r.activation,
+                        force_n: &r.force_n,
+                        psi: None,
+                        fes: Some(&fes),
+                    })
+                    .map_err(|e| e.with_origin(path))?,
+                )),
+                None => None,
+            };
             write_cycle(&args.out, &r, &opts, Some(&fes))?;
+            if let Some((path, bytes)) = recording {
+                myostim_host::io::write_atomic(path, |w| w.write_all(&bytes))?;
+            }
             (
                 cycle_summary(&r, &opts, Some(&fes)),
                 r.unsolved(),
@@ -88,7 +113,40 @@ pub fn run(args: &CoactuateArgs, quiet: bool) -> Result<()> {
                 },
             )?;
             let fes = fes_profiles(&run.muscles, &run.t_s, &run.activation, &fes_opts)?;
+            let recording = match &args.record {
+                Some(path) => {
+                    // The net moments of each global frame: its cycle's frame.
+                    let per = run.frames_per_cycle.max(1);
+                    let moment: Vec<Vec<f64>> = data
+                        .gait
+                        .moment_nm
+                        .iter()
+                        .map(|m| (0..run.t_s.len()).map(|k| m[k % per]).collect())
+                        .collect();
+                    Some((
+                        path,
+                        recording(&CoactuationSeries {
+                            joints: &run.joints,
+                            muscles: &run.muscles,
+                            t_s: &run.t_s,
+                            status: &run.status,
+                            moment_nm: &moment,
+                            orthosis_nm: &run.orthosis_nm,
+                            muscle_torque_nm: &run.muscle_torque_nm,
+                            activation: &run.activation,
+                            force_n: &run.force_n,
+                            psi: Some(&run.psi),
+                            fes: Some(&fes),
+                        })
+                        .map_err(|e| e.with_origin(path))?,
+                    ))
+                }
+                None => None,
+            };
             write_fatigue(&args.out, &run, &opts, Some(&fes))?;
+            if let Some((path, bytes)) = recording {
+                myostim_host::io::write_atomic(path, |w| w.write_all(&bytes))?;
+            }
             let unsolved: Vec<usize> = (0..run.status.len())
                 .filter(|&g| !run.status[g].is_solved())
                 .collect();
@@ -124,4 +182,11 @@ pub fn run(args: &CoactuateArgs, quiet: bool) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// The recording of a co-actuation run, in memory (so that a failure leaves no file).
+fn recording(series: &CoactuationSeries<'_>) -> myostim_host::Result<Vec<u8>> {
+    let mut rec = Recorder::new("coactuate")?;
+    record_coactuation(&mut rec, series)?;
+    rec.finish_bytes()
 }

@@ -4,6 +4,10 @@ use std::path::PathBuf;
 
 use anyhow::{bail, Context, Result};
 use myostim_host::io::write_atomic;
+use myostim_host::record::{
+    record_pulses, record_synthesis_iterations, record_trajectory, Recorder,
+};
+use myostim_host::supervise;
 use myostim_host::synthesis::{self, Status, Strategy, SynthesisOptions, Weights};
 
 use crate::cli::{StrategyArg, SynthesizeArgs};
@@ -27,7 +31,9 @@ pub fn run(args: &SynthesizeArgs, quiet: bool) -> Result<()> {
     options.task.final_angle_deg = args.target_deg;
     options.solver.max_iterations = args.max_iterations;
     let started = std::time::Instant::now();
+    let mut iteration_ns: Vec<u64> = Vec::new();
     let s = synthesis::synthesize(&model, &options, &mut |it| {
+        iteration_ns.push(u64::try_from(started.elapsed().as_nanos()).unwrap_or(u64::MAX));
         if !quiet {
             eprintln!(
                 "iteration {:3}: cost {:.6}, constraint violation {:.3} (tolerances), trust radius {:.2e}{}",
@@ -49,7 +55,36 @@ pub fn run(args: &SynthesizeArgs, quiet: bool) -> Result<()> {
         })?;
     }
     let c = &s.criteria;
-    if s.status != Status::Converged {
+    let converged = s.status == Status::Converged;
+    if let Some(path) = &args.record {
+        // Made in memory first: a failure leaves no file. A failed synthesis is
+        // recorded too (its iterations, as the report), without trajectory or pulses.
+        let mut rec = Recorder::new("synthesize")?;
+        rec.set_metadata("model", &args.model);
+        rec.set_metadata("strategy", strategy.name());
+        rec.set_metadata("status", s.status.name());
+        rec.set_metadata(
+            "synthesis_iterations_time",
+            "wall-clock ns since the synthesis started",
+        );
+        let mut r = record_synthesis_iterations(&mut rec, &s.history, &iteration_ns);
+        if converged {
+            let supervised =
+                supervise::supervise(&s.pattern, &options.limits, supervise::DEFAULT_TICK_US)?;
+            let muscles: Vec<String> = s
+                .pattern
+                .channels
+                .iter()
+                .map(|c| c.muscle.clone())
+                .collect();
+            r = r
+                .and_then(|()| record_trajectory(&mut rec, &s.trajectory))
+                .and_then(|()| record_pulses(&mut rec, &supervised.pulses, &muscles));
+        }
+        r.map_err(|e| e.with_origin(path))?;
+        rec.finish(path)?;
+    }
+    if !converged {
         bail!(
             "synthesis ({}) ended with status {} after {} iterations (constraint violation {:.3} tolerances, final angle {:.2}°); no pattern written",
             strategy.name(),
@@ -82,6 +117,9 @@ pub fn run(args: &SynthesizeArgs, quiet: bool) -> Result<()> {
             s.supervisor.refusals
         );
         println!("wrote {}", args.out.display());
+        if let Some(path) = &args.record {
+            println!("wrote {}", path.display());
+        }
     }
     Ok(())
 }

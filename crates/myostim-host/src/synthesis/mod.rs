@@ -931,7 +931,7 @@ impl Synthesis {
             })),
             "history": self.history.iter().map(|h| serde_json::json!({
                 "iteration": h.iteration, "cost": h.cost, "violation": h.violation,
-                "radius": h.radius, "penalty": h.penalty, "accepted": h.accepted,
+                "step": h.step, "radius": h.radius, "penalty": h.penalty, "accepted": h.accepted,
             })).collect::<Vec<_>>(),
         })
     }

@@ -148,6 +148,9 @@ pub struct Iteration {
     pub cost: f64,
     /// Largest scaled constraint violation at the current point.
     pub violation: f64,
+    /// Largest component of this iteration's step, |Δx|∞ (normalised widths, x = PW/PWmax;
+    /// the step proposed, whether accepted or not).
+    pub step: f64,
     /// Trust-region radius after this iteration.
     pub radius: f64,
     /// Penalty ρ.
@@ -240,6 +243,7 @@ pub fn solve(
                     iteration: it,
                     cost: lin.cost(),
                     violation: lin.violation(),
+                    step: step_norm,
                     radius,
                     penalty: rho,
                     accepted: false,
@@ -282,6 +286,7 @@ pub fn solve(
             iteration: it,
             cost: lin.cost(),
             violation: lin.violation(),
+            step: step_norm,
             radius,
             penalty: rho,
             accepted,
