@@ -664,6 +664,13 @@ pub struct CoactuateArgs {
     /// Exit with code 1 (after writing the outputs) if any frame has no solution.
     #[arg(long)]
     pub fail_on_infeasible: bool,
+    /// Read the gait cycle and muscle kinematics from OpenSim files in this directory
+    /// instead (inverse_dynamics.sto, coordinates.sto, MuscleAnalysis_Length.sto,
+    /// MuscleAnalysis_MomentArm_<joint>.sto; optional speeds.sto,
+    /// MuscleAnalysis_LengtheningSpeed.sto, else central differences); the muscles'
+    /// parameters still come from --muscles or DATA/muscles.csv.
+    #[arg(long, value_name = "DIR", conflicts_with = "kinematics")]
+    pub sto: Option<PathBuf>,
     /// Also write an MCAP recording (/coactuation/frame, /muscle/<name>/state).
     #[arg(long, value_name = "FILE.mcap")]
     pub record: Option<PathBuf>,
@@ -677,9 +684,10 @@ pub const COACTUATE_HELP: &str = "\
 Outputs (CSV; frames without a solution have status 2 = infeasible or 3 = failed and
 empty value fields):
   one cycle:  activations.csv, forces.csv, orthosis.csv, max_force.csv, fes.csv,
-              summary.json
+              summary.json; OpenSim activations.sto, fes.sto
   --fatigue:  fatigue_cycles.csv, fatigue_activations.csv, fatigue_psi.csv,
-              fatigue_orthosis.csv, fatigue_fes.csv, fatigue_summary.json
+              fatigue_orthosis.csv, fatigue_fes.csv, fatigue_summary.json;
+              OpenSim fatigue_activations.sto, fatigue_fes.sto
 
 Exit codes:
   0  success (frames that nothing can meet are reported, not an error, unless

@@ -550,3 +550,75 @@ fn coactuate_records_frames_and_muscle_states() {
             .all(|(_, c)| matches!(c, Column::Numbers(_))));
     }
 }
+
+#[test]
+fn coactuate_reads_opensim_files_and_writes_sto_beside_the_csvs() {
+    use myostim_host::coactuation::Dataset;
+    use myostim_host::opensim::StoTable;
+    let d = Scratch::new("coact-sto");
+    let data = repo("data/gait2392_walk");
+    let sto = d.path("sto");
+    fs::create_dir_all(&sto).unwrap();
+    Dataset::load_csv_dir(Path::new(&data), None, None)
+        .unwrap()
+        .save_sto_dir(&sto)
+        .unwrap();
+    let (a, b) = (d.path("from_csv"), d.path("from_sto"));
+    ok(&["coactuate", "--quiet", "--data", &data, "--out", s(&a)]);
+    ok(&[
+        "coactuate",
+        "--quiet",
+        "--data",
+        &data,
+        "--sto",
+        s(&sto),
+        "--out",
+        s(&b),
+    ]);
+    // The same solution, to the last digit (pct is recomputed from the times: skip it).
+    for name in ["activations.csv", "orthosis.csv", "fes.csv"] {
+        let (ha, ra) = read_csv(&a.join(name));
+        let (hb, rb) = read_csv(&b.join(name));
+        assert_eq!(ha, hb);
+        for (x, y) in ra.iter().zip(&rb) {
+            for (c, (p, q)) in x.iter().zip(y).enumerate() {
+                assert!(
+                    ha[c] == "pct" || same(*p, *q),
+                    "{name} {}: {p} vs {q}",
+                    ha[c]
+                );
+            }
+        }
+    }
+    // activations.sto holds what activations.csv holds, in OpenSim's layout.
+    let (head, rows) = read_csv(&a.join("activations.csv"));
+    let t = StoTable::load(&a.join("activations.sto")).unwrap();
+    assert!(!t.in_degrees);
+    assert_eq!(&t.labels[1..], &head[3..]);
+    assert_eq!(t.n_rows(), rows.len());
+    for (k, row) in rows.iter().enumerate() {
+        for (m, name) in head[3..].iter().enumerate() {
+            assert!(same(t.column(name).unwrap()[k], row[3 + m]), "{name} {k}");
+        }
+    }
+    let text = fs::read_to_string(a.join("fes.sto")).unwrap();
+    assert!(
+        text.starts_with("fes\nversion=1\nnRows=101\n"),
+        "{text:.80}"
+    );
+    assert!(text.contains("stimulus_unit=mA\n") && text.contains("endheader\ntime\t"));
+    // A missing OpenSim file is named.
+    fs::remove_file(sto.join("coordinates.sto")).unwrap();
+    fails(
+        &[
+            "coactuate",
+            "--data",
+            &data,
+            "--sto",
+            s(&sto),
+            "--out",
+            s(&b),
+        ],
+        &["coordinates.sto"],
+    );
+}

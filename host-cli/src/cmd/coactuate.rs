@@ -16,12 +16,22 @@ use myostim_host::record::{record_coactuation, CoactuationSeries, Recorder};
 use crate::cli::{CoactuateArgs, CostKind, FatigueKind, ForceModelKind};
 
 pub fn run(args: &CoactuateArgs, quiet: bool) -> Result<()> {
-    let data = Dataset::load_csv_dir(
-        &args.data,
-        args.muscles.as_deref(),
-        args.kinematics.as_deref(),
-    )
-    .with_context(|| format!("dataset {}", args.data.display()))?;
+    let data = match &args.sto {
+        Some(dir) => {
+            let muscles = args
+                .muscles
+                .clone()
+                .unwrap_or_else(|| args.data.join("muscles.csv"));
+            Dataset::load_sto_dir(dir, &muscles)
+                .with_context(|| format!("OpenSim files in {}", dir.display()))?
+        }
+        None => Dataset::load_csv_dir(
+            &args.data,
+            args.muscles.as_deref(),
+            args.kinematics.as_deref(),
+        )
+        .with_context(|| format!("dataset {}", args.data.display()))?,
+    };
     let opts = CoactOptions {
         cost: match args.cost {
             CostKind::Cf1 => Cost::Cf1,

@@ -489,3 +489,308 @@ fn kinematics_beside(muscles: &Path) -> Result<PathBuf> {
     })?;
     Ok(muscles.with_file_name(format!("{stem}muscle_kinematics.csv")))
 }
+
+/// The OpenSim files of one gait cycle in a directory, read by [`Dataset::load_sto_dir`]
+/// and written by [`Dataset::save_sto_dir`]. Every table has a `time` column (s), the
+/// same in all of them (to 1e-9 s); the joint columns are the coordinate names
+/// ([`JOINTS`]), the muscle columns the muscle names.
+pub mod sto_names {
+    /// Inverse dynamics (OpenSim's `inverse_dynamics.sto`): `<joint>_moment` (N·m).
+    pub const MOMENTS: &str = "inverse_dynamics.sto";
+    /// Coordinates (`_Kinematics_q.sto` or a `.mot`): `<joint>` (rad, or degrees when
+    /// `inDegrees=yes`).
+    pub const COORDINATES: &str = "coordinates.sto";
+    /// Optional: coordinate speeds (`_Kinematics_u.sto`): `<joint>` (rad/s, or deg/s);
+    /// without it, central differences of the coordinates (one-sided at the ends).
+    pub const SPEEDS: &str = "speeds.sto";
+    /// MuscleAnalysis musculotendon lengths (`_MuscleAnalysis_Length.sto`): `<muscle>` (m).
+    pub const LENGTHS: &str = "MuscleAnalysis_Length.sto";
+    /// Optional: musculotendon lengthening speeds (m/s, + = lengthening); without it,
+    /// central differences of the lengths.
+    pub const MTU_VELOCITIES: &str = "MuscleAnalysis_LengtheningSpeed.sto";
+    /// MuscleAnalysis moment arms about `<joint>`: `MuscleAnalysis_MomentArm_<joint>.sto`,
+    /// `<muscle>` (m).
+    pub fn moment_arm(joint: &str) -> String {
+        format!("MuscleAnalysis_MomentArm_{joint}.sto")
+    }
+}
+
+/// Central differences of `x` on `t` (one-sided at the ends).
+fn differentiate(t: &[f64], x: &[f64]) -> Vec<f64> {
+    let n = x.len();
+    (0..n)
+        .map(|i| {
+            let (a, b) = (i.saturating_sub(1), (i + 1).min(n - 1));
+            (x[b] - x[a]) / (t[b] - t[a])
+        })
+        .collect()
+}
+
+impl Dataset {
+    /// Reads one gait cycle from OpenSim files in `dir` (names in [`sto_names`]) and the
+    /// muscles' Thelen parameters from a `muscles.csv` table; every named muscle must have
+    /// a column in the length and moment-arm tables.
+    pub fn load_sto_dir(dir: &Path, muscles: &Path) -> Result<Self> {
+        use crate::opensim::StoTable;
+        let specs = load_muscles_csv(muscles)?;
+        let load = |name: &str| StoTable::load(&dir.join(name));
+        let optional = |name: &str| -> Result<Option<StoTable>> {
+            let p = dir.join(name);
+            if p.exists() {
+                Ok(Some(StoTable::load(&p)?))
+            } else {
+                Ok(None)
+            }
+        };
+        let moments = load(sto_names::MOMENTS)?;
+        let t_s = moments.time().to_vec();
+        let n = t_s.len();
+        let bad = |name: &str, m: String| Error::Table {
+            origin: Some(dir.join(name).display().to_string()),
+            message: m,
+        };
+        let same_time = |name: &str, t: &StoTable| -> Result<()> {
+            let tt = t.time();
+            if tt.len() != n {
+                return Err(bad(
+                    name,
+                    format!("{} rows, but {} has {n}", tt.len(), sto_names::MOMENTS),
+                ));
+            }
+            if let Some(i) = (0..n).find(|&i| (tt[i] - t_s[i]).abs() > 1e-9) {
+                return Err(bad(
+                    name,
+                    format!(
+                        "row {}: time {} s differs from {} s in {}",
+                        i + 1,
+                        tt[i],
+                        t_s[i],
+                        sto_names::MOMENTS
+                    ),
+                ));
+            }
+            Ok(())
+        };
+        let column = |name: &str, t: &StoTable, label: &str| -> Result<Vec<f64>> {
+            t.column(label).map(<[f64]>::to_vec).ok_or_else(|| {
+                bad(
+                    name,
+                    format!("no column '{label}' (columns: {})", t.labels.join(", ")),
+                )
+            })
+        };
+        let coords = load(sto_names::COORDINATES)?;
+        same_time(sto_names::COORDINATES, &coords)?;
+        let speeds = optional(sto_names::SPEEDS)?;
+        if let Some(s) = &speeds {
+            same_time(sto_names::SPEEDS, s)?;
+        }
+        let scale = |t: &StoTable| {
+            if t.in_degrees {
+                std::f64::consts::PI / 180.0
+            } else {
+                1.0
+            }
+        };
+        let mut angle_rad = Vec::new();
+        let mut velocity_rad_s = Vec::new();
+        let mut moment_nm = Vec::new();
+        for j in JOINTS {
+            let a: Vec<f64> = column(sto_names::COORDINATES, &coords, j)?
+                .iter()
+                .map(|x| x * scale(&coords))
+                .collect();
+            let v = match &speeds {
+                Some(s) => column(sto_names::SPEEDS, s, j)?
+                    .iter()
+                    .map(|x| x * scale(s))
+                    .collect(),
+                None => differentiate(&t_s, &a),
+            };
+            angle_rad.push(a);
+            velocity_rad_s.push(v);
+            moment_nm.push(column(
+                sto_names::MOMENTS,
+                &moments,
+                &format!("{j}_moment"),
+            )?);
+        }
+        let (t0, t1) = (t_s[0], t_s[n - 1]);
+        let pct = t_s.iter().map(|t| 100.0 * (t - t0) / (t1 - t0)).collect();
+        let gait = GaitCycle {
+            t_s: t_s.clone(),
+            pct,
+            angle_rad,
+            velocity_rad_s,
+            moment_nm,
+        };
+        let lengths = load(sto_names::LENGTHS)?;
+        same_time(sto_names::LENGTHS, &lengths)?;
+        let vels = optional(sto_names::MTU_VELOCITIES)?;
+        if let Some(v) = &vels {
+            same_time(sto_names::MTU_VELOCITIES, v)?;
+        }
+        let arms: Vec<(String, StoTable)> = JOINTS
+            .iter()
+            .map(|j| {
+                let name = sto_names::moment_arm(j);
+                let t = load(&name)?;
+                same_time(&name, &t)?;
+                Ok((name, t))
+            })
+            .collect::<Result<_>>()?;
+        let mut kin = MuscleKinematics {
+            length_m: Vec::new(),
+            velocity_m_s: Vec::new(),
+            moment_arm_m: Vec::new(),
+        };
+        for m in &specs {
+            let l = column(sto_names::LENGTHS, &lengths, &m.name)?;
+            if let Some(i) = l.iter().position(|x| !(*x > 0.0)) {
+                return Err(bad(
+                    sto_names::LENGTHS,
+                    format!(
+                        "row {}, column '{}': {} is not a positive length (m)",
+                        i + 1,
+                        m.name,
+                        l[i]
+                    ),
+                ));
+            }
+            let v = match &vels {
+                Some(v) => column(sto_names::MTU_VELOCITIES, v, &m.name)?,
+                None => differentiate(&t_s, &l),
+            };
+            kin.length_m.push(l);
+            kin.velocity_m_s.push(v);
+            kin.moment_arm_m.push(
+                arms.iter()
+                    .map(|(name, t)| column(name, t, &m.name))
+                    .collect::<Result<_>>()?,
+            );
+        }
+        Self::from_parts(gait, specs, kin, dir.display().to_string())
+    }
+
+    /// Writes the gait cycle and muscle kinematics as OpenSim files in `dir` (names in
+    /// [`sto_names`], speeds and lengthening speeds included; angles in radians), each
+    /// atomically; [`Dataset::load_sto_dir`] reads them back to the same dataset.
+    pub fn save_sto_dir(&self, dir: &Path) -> Result<()> {
+        use crate::opensim::StoTable;
+        let t = &self.gait.t_s;
+        let save = |file: &str, title: &str, labels: Vec<String>, cols: Vec<Vec<f64>>| {
+            let mut l = vec!["time".to_string()];
+            l.extend(labels);
+            let mut c = vec![t.clone()];
+            c.extend(cols);
+            StoTable::new(Some(title.into()), false, l, c)?.save(&dir.join(file))
+        };
+        let joints: Vec<String> = self.joints.clone();
+        save(
+            sto_names::MOMENTS,
+            "Inverse Dynamics Generalized Forces",
+            joints.iter().map(|j| format!("{j}_moment")).collect(),
+            self.gait.moment_nm.clone(),
+        )?;
+        save(
+            sto_names::COORDINATES,
+            "Coordinates",
+            joints.clone(),
+            self.gait.angle_rad.clone(),
+        )?;
+        save(
+            sto_names::SPEEDS,
+            "Speeds",
+            joints.clone(),
+            self.gait.velocity_rad_s.clone(),
+        )?;
+        let names: Vec<String> = self.muscles.iter().map(|m| m.name.clone()).collect();
+        let k = &self.kinematics;
+        save(
+            sto_names::LENGTHS,
+            "Length",
+            names.clone(),
+            k.length_m.clone(),
+        )?;
+        save(
+            sto_names::MTU_VELOCITIES,
+            "LengtheningSpeed",
+            names.clone(),
+            k.velocity_m_s.clone(),
+        )?;
+        for (q, j) in joints.iter().enumerate() {
+            save(
+                &sto_names::moment_arm(j),
+                &format!("MomentArm_{j}"),
+                names.clone(),
+                k.moment_arm_m.iter().map(|m| m[q].clone()).collect(),
+            )?;
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod sto_tests {
+    use super::*;
+
+    fn shipped() -> (PathBuf, Dataset) {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/gait2392_walk");
+        let d = Dataset::load_csv_dir(&dir, None, None).unwrap();
+        (dir, d)
+    }
+
+    #[test]
+    fn shipped_dataset_round_trips_through_sto_and_solves_the_same() {
+        use crate::coactuation::{capacity, solve_cycle, CoactOptions};
+        let (dir, d) = shipped();
+        let out = std::env::temp_dir().join(format!("myostim-sto-{}", std::process::id()));
+        std::fs::create_dir_all(&out).unwrap();
+        d.save_sto_dir(&out).unwrap();
+        let back = Dataset::load_sto_dir(&out, &dir.join("muscles.csv")).unwrap();
+        assert_eq!(back.gait.t_s, d.gait.t_s);
+        assert_eq!(back.gait.moment_nm, d.gait.moment_nm);
+        assert_eq!(back.gait.angle_rad, d.gait.angle_rad);
+        assert_eq!(back.gait.velocity_rad_s, d.gait.velocity_rad_s);
+        assert_eq!(back.kinematics, d.kinematics);
+        for (a, b) in back.gait.pct.iter().zip(&d.gait.pct) {
+            assert!((a - b).abs() < 1e-4, "pct {a} vs {b}");
+        }
+        let opts = CoactOptions::default();
+        let r0 = solve_cycle(&d, &capacity(&d), &opts).unwrap();
+        let r1 = solve_cycle(&back, &capacity(&back), &opts).unwrap();
+        assert_eq!(r0.status, r1.status);
+        assert_eq!(r0.activation, r1.activation);
+        assert_eq!(r0.orthosis_nm, r1.orthosis_nm);
+
+        // Without the speed files the velocities are central differences: the data's
+        // MTU velocities are analytic (README: they match a central difference), so the
+        // solution moves little.
+        std::fs::remove_file(out.join(sto_names::SPEEDS)).unwrap();
+        std::fs::remove_file(out.join(sto_names::MTU_VELOCITIES)).unwrap();
+        let diff = Dataset::load_sto_dir(&out, &dir.join("muscles.csv")).unwrap();
+        let r2 = solve_cycle(&diff, &capacity(&diff), &opts).unwrap();
+        let worst = r0
+            .activation
+            .iter()
+            .flatten()
+            .zip(r2.activation.iter().flatten())
+            .filter(|(a, b)| a.is_finite() && b.is_finite())
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(worst < 0.05, "activation moved by {worst}");
+
+        // A missing muscle column is named, with the file.
+        let lengths = out.join(sto_names::LENGTHS);
+        let text = std::fs::read_to_string(&lengths).unwrap();
+        std::fs::write(&lengths, text.replace("rect_fem_r", "rectus")).unwrap();
+        let e = Dataset::load_sto_dir(&out, &dir.join("muscles.csv"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("rect_fem_r") && e.contains(sto_names::LENGTHS),
+            "{e}"
+        );
+        std::fs::remove_dir_all(&out).unwrap();
+    }
+}

@@ -7,8 +7,11 @@
 //! `orthosis.csv`, `fes.csv`, `max_force.csv`, `summary.json`. Of a fatigue run
 //! ([`write_fatigue`]): `fatigue_cycles.csv`, `fatigue_activations.csv`,
 //! `fatigue_psi.csv`, `fatigue_orthosis.csv`, `fatigue_fes.csv`, `fatigue_summary.json`.
-//! OpenSim `.sto` versions of the tables are not written yet (they need the `.sto`
-//! writer of the OpenSim module).
+//! Beside them, OpenSim `.sto` tables of the activations and FES profiles
+//! ([`write_sto`]): `activations.sto`, `fes.sto` (`fatigue_activations.sto`,
+//! `fatigue_fes.sto`), a `time` column (s) and one column per muscle named as the
+//! muscle (activation 0–1, NaN at unsolved frames; stimulus in the unit the header's
+//! `stimulus_unit` gives, mA or Hz), as OpenSim's controls and states files have them.
 
 use std::io::Write;
 use std::path::Path;
@@ -176,6 +179,7 @@ pub fn write_cycle(
     if let Some(f) = fes {
         write_fes(dir, "fes.csv", f)?;
     }
+    write_sto(dir, "", &r.muscles, &r.t_s, &r.activation, fes)?;
     let s = cycle_summary(r, opts, fes);
     write_atomic(&dir.join("summary.json"), |w| {
         serde_json::to_writer_pretty(&mut *w, &s)?;
@@ -195,6 +199,32 @@ fn write_fes(dir: &Path, name: &str, f: &FesProfiles) -> Result<()> {
         cols.push(&f.reach[j]);
     }
     write_atomic(&dir.join(name), |w| write_table(w, &names, &cols))
+}
+
+/// Writes `<prefix>activations.sto` and, with FES profiles, `<prefix>fes.sto` in `dir`.
+pub fn write_sto(
+    dir: &Path,
+    prefix: &str,
+    muscles: &[String],
+    t_s: &[f64],
+    activation: &[Vec<f64>],
+    fes: Option<&FesProfiles>,
+) -> Result<()> {
+    use crate::opensim::StoTable;
+    let table = |title: &str, cols: &[Vec<f64>]| -> Result<StoTable> {
+        let mut labels = vec!["time".to_string()];
+        labels.extend(muscles.iter().cloned());
+        let mut c = vec![t_s.to_vec()];
+        c.extend(cols.iter().cloned());
+        StoTable::new(Some(title.into()), false, labels, c)
+    };
+    table("activations", activation)?.save(&dir.join(format!("{prefix}activations.sto")))?;
+    if let Some(f) = fes {
+        let mut t = table("fes", &f.stimulus)?;
+        t.metadata.push(("stimulus_unit".into(), f.unit.into()));
+        t.save(&dir.join(format!("{prefix}fes.sto")))?;
+    }
+    Ok(())
 }
 
 /// The summary of a fatigue run as JSON.
@@ -279,6 +309,14 @@ pub fn write_fatigue(
     if let Some(f) = fes {
         write_fes(dir, "fatigue_fes.csv", f)?;
     }
+    write_sto(
+        dir,
+        "fatigue_",
+        &run.muscles,
+        &run.t_s,
+        &run.activation,
+        fes,
+    )?;
     let js = fatigue_summary(run, opts);
     write_atomic(&dir.join("fatigue_summary.json"), |w| {
         serde_json::to_writer_pretty(&mut *w, &js)?;
