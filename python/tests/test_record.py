@@ -182,6 +182,59 @@ def test_supervise_recording_has_every_pulse_and_event(supervised: tuple[Path, P
     np.testing.assert_array_equal(e["channel"], chan)
 
 
+def test_synthesize_recording_read_by_the_mcap_package(cli: Path, tmp_path: Path) -> None:
+    rec, report = tmp_path / "synth.mcap", tmp_path / "synth.report.json"
+    run(
+        cli, "synthesize", "--quiet", "--strategy", "tracking", "--samples", 10,
+        "--out", tmp_path / "p.json", "--report", report, "--record", rec,
+    )
+    r = json.loads(report.read_text())
+    summary, by_topic = read_mcap(rec)
+    assert sorted(by_topic) == sorted(["/synthesis/iterations", "/stim/pulses", *KNEE_TOPICS])
+    it = by_topic["/synthesis/iterations"]
+    assert it[0][0].name == "myostim.SynthesisIteration"
+    assert it[0][0].encoding == "jsonschema" and it[0][1].message_encoding == "json"
+    assert len(it) == len(r["history"])
+    for (_, _, _, body), h in zip(it, r["history"]):
+        assert body["iteration"] == h["iteration"]
+        assert body["cost"] == pytest.approx(h["cost"], rel=1e-12)
+        assert body["trust_radius"] == pytest.approx(h["radius"], rel=1e-12)
+        assert body["accepted"] == int(h["accepted"])
+    assert len(by_topic["/stim/pulses"]) == r["supervisor"]["pulses"]
+    assert all(len(by_topic[t]) == 5001 for t in KNEE_TOPICS)
+    assert summary.statistics.message_count == len(it) + r["supervisor"]["pulses"] + 3 * 5001
+    ch = myostim.read_recording(rec)
+    np.testing.assert_allclose(
+        ch["/synthesis/iterations"]["cost"], [h["cost"] for h in r["history"]], rtol=1e-12
+    )
+
+
+def test_coactuate_recording_read_by_the_mcap_package(cli: Path, tmp_path: Path) -> None:
+    rec, out = tmp_path / "coact.mcap", tmp_path / "co"
+    run(cli, "coactuate", "--quiet", "--data", REPO / "data" / "gait2392_walk", "--out", out, "--record", rec)
+    act = csv_columns(out / "activations.csv")
+    muscles = list(act)[3:]
+    summary, by_topic = read_mcap(rec)
+    assert sorted(by_topic) == sorted(["/coactuation/frame", *[f"/muscle/{m}/state" for m in muscles]])
+    frames = by_topic["/coactuation/frame"]
+    assert frames[0][0].name == "myostim.CoactuationFrame"
+    assert len(frames) == len(act["t_s"]) == 101
+    assert summary.statistics.message_count == 101 * (1 + len(muscles))
+    for k, (_, _, m, body) in enumerate(frames):
+        assert body["status_code"] == int(float(act["status"][k]))
+        for name in muscles:
+            want = act[name][k]
+            if want == "":
+                assert body[f"{name}_activation"] is None
+            else:
+                assert body[f"{name}_activation"] == pytest.approx(float(want), rel=1e-12, abs=1e-300)
+    states = by_topic[f"/muscle/{muscles[0]}/state"]
+    assert states[0][0].name == "myostim.MuscleState"
+    assert set(states[0][3]) == {"t_s", "activation", "force_N", "stimulus_mA", "excitation"}
+    ch = myostim.read_recording(rec)
+    assert ch["/coactuation/frame"]["log_time_ns"][0] == 0
+
+
 def test_recording_info(supervised: tuple[Path, Path, Path], cli: Path) -> None:
     rec = supervised[0]
     info = myostim.recording_info(rec)
