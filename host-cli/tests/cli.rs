@@ -749,3 +749,30 @@ fn simulate_help_documents_options_and_exit_codes() {
         r.stdout
     );
 }
+
+/// A reader that closes the pipe before the output is written (`myostim … | head`):
+/// no panic report, the shell's SIGPIPE status 141, for every command that prints.
+#[test]
+fn a_closed_stdout_is_not_a_panic() {
+    for args in [
+        &["model", "show", "knee"][..],
+        &["limits", "show"][..],
+        &["--help"][..],
+    ] {
+        let (reader, writer) = std::io::pipe().unwrap();
+        drop(reader);
+        let out = Command::new(BIN)
+            .args(args)
+            .stdout(writer)
+            .stderr(std::process::Stdio::piped())
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
+        assert!(
+            out.status.code() == Some(141) || out.status.success(),
+            "{args:?}: {:?}",
+            out.status
+        );
+    }
+}
