@@ -6,8 +6,11 @@ Usage: log2csv.py LOG PULSES.csv EVENTS.csv
 `p` lines become the rows of `myostim pattern supervise --out` (t_us, channel,
 phase_width_us, interphase_gap_us, amplitude_mA, charge_nC: integers, and mA and nC as
 exact decimals with 3 digits), after checking that each pulse is charge-balanced (the
-second phase mirrors the first). `e` lines become the rows of `--events`, the three f64
-values (16 hex digits of their bits) printed as Rust's `{}` prints an f64: the shortest
+second phase mirrors the first). `e` lines become the rows of `--events`, the three
+values raw as the supervisor recorded them (`uN` a whole number, `sN` a signed one, `mN`
+thousandths, `xH` the 16 hex digits of an f64's bits), turned into the f64 the host
+computes (`Raw::to_f64` in the core: n as f64, or n as f64 / 1000.0, both correctly
+rounded in Python as in Rust) and printed as Rust's `{}` prints an f64: the shortest
 decimal that reads back to the same bits, never in exponent form, no ".0" for whole
 numbers. Exits 1 on a malformed or unbalanced line, naming it.
 """
@@ -19,9 +22,24 @@ PULSES_HEADER = "t_us,channel,phase_width_us,interphase_gap_us,amplitude_mA,char
 EVENTS_HEADER = "t_us,channel,event,requested,applied,limit,unit"
 
 
-def rust_f64(hex_bits: str) -> str:
-    """An f64 (its bits in hex) as Rust's Display prints it."""
-    x = struct.unpack(">d", bytes.fromhex(hex_bits))[0]
+def raw_f64(raw: str) -> float:
+    """An event's raw value (`uN`, `sN`, `mN` or `xH`) as the f64 the host computes."""
+    tag, text = raw[0], raw[1:]
+    if tag == "x" and len(text) == 16:
+        return struct.unpack(">d", bytes.fromhex(text))[0]
+    n = int(text)
+    if tag == "u" and n >= 0:
+        return float(n)
+    if tag == "s":
+        return float(n)
+    if tag == "m" and n >= 0:
+        return float(n) / 1000.0
+    raise ValueError(raw)
+
+
+def rust_f64(raw: str) -> str:
+    """An event's raw value as Rust's Display prints its f64."""
+    x = raw_f64(raw)
     if x != x:
         return "NaN"
     if x in (float("inf"), float("-inf")):

@@ -22,7 +22,7 @@
 
 use core::fmt::Write;
 
-use myostim_core::safety::Event;
+use myostim_core::safety::{Event, Raw};
 use myostim_core::stim::BiphasicPulse;
 
 use crate::semihost::Stdout;
@@ -94,18 +94,20 @@ impl Log {
         let _ = self.write_str("\n");
     }
 
-    /// Logs an event: `e,T,CH,NAME,REQ,APP,LIM,UNIT`, the three values as the bits of
-    /// their f64 in hex (exact; `log2csv.py` prints them as the host does).
+    /// Logs an event: `e,T,CH,NAME,REQ,APP,LIM,UNIT`, the three values raw, as the
+    /// supervisor recorded them (exact; `log2csv.py` turns them into f64 and prints them
+    /// as the host does): `uN` a whole number, `sN` a signed one, `mN` thousandths, `xH`
+    /// the bits of an f64 in 16 hex digits.
     pub fn event(&mut self, e: &Event) {
         let ch = Channel(e.channel);
         self.line(format_args!(
-            "e,{},{},{},{:016x},{:016x},{:016x},{}",
+            "e,{},{},{},{},{},{},{}",
             e.t_us,
             ch,
             e.reason.name(),
-            e.requested.to_bits(),
-            e.applied.to_bits(),
-            e.limit.to_bits(),
+            Tagged(e.requested_raw),
+            Tagged(e.applied_raw),
+            Tagged(e.limit_raw),
             e.reason.unit()
         ));
     }
@@ -129,6 +131,20 @@ impl Write for Log {
             }
         }
         Ok(())
+    }
+}
+
+/// An event's raw value with its tag (see [`Log::event`]).
+struct Tagged(Raw);
+
+impl core::fmt::Display for Tagged {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self.0 {
+            Raw::Unsigned(n) => write!(f, "u{n}"),
+            Raw::Signed(n) => write!(f, "s{n}"),
+            Raw::Milli(n) => write!(f, "m{n}"),
+            Raw::Real(x) => write!(f, "x{:016x}", x.to_bits()),
+        }
     }
 }
 

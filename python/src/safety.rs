@@ -330,9 +330,9 @@ fn py_supervise<'py>(
         str_array(py, r.events.iter().map(|e| e.reason.name()).collect())?,
     )?;
     for (name, f) in [
-        ("requested", (|e| e.requested) as fn(&Event) -> f64),
-        ("applied", |e| e.applied),
-        ("limit", |e| e.limit),
+        ("requested", Event::requested as fn(&Event) -> f64),
+        ("applied", Event::applied),
+        ("limit", Event::limit),
     ] {
         let v: Vec<f64> = r.events.iter().map(f).collect();
         events.set_item(name, PyArray1::from_vec(py, v))?;

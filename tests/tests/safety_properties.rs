@@ -276,7 +276,8 @@ fn run_stream<T: Real>(
                 let refusals: Vec<Reason> = evs
                     .iter()
                     .filter(|e| {
-                        !e.reason.is_clamp() || (e.applied == 0.0 && e.reason != Reason::GapClamped)
+                        !e.reason.is_clamp()
+                            || (e.applied() == 0.0 && e.reason != Reason::GapClamped)
                     })
                     .map(|e| e.reason)
                     .collect();

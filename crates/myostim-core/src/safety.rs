@@ -544,6 +544,11 @@ impl Reason {
 }
 
 /// One clamp, refusal or trip.
+///
+/// The supervisor records its three values as it found them, in integers (no f64
+/// arithmetic on the MCU, whose FPU is single precision): see [`Raw`]. The methods
+/// [`Event::requested`], [`Event::applied`] and [`Event::limit`] give them as f64 in the
+/// unit of [`Reason::unit`] (nC for a charge limit).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Event {
     /// When (µs on the stimulation clock).
@@ -552,12 +557,58 @@ pub struct Event {
     pub channel: Option<u8>,
     /// Why.
     pub reason: Reason,
+    /// What was asked: see [`Event::requested`].
+    pub requested_raw: Raw,
+    /// What was applied: see [`Event::applied`].
+    pub applied_raw: Raw,
+    /// The limit involved: see [`Event::limit`].
+    pub limit_raw: Raw,
+}
+
+/// One value of an [`Event`] as the supervisor found it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Raw {
+    /// A whole number of the reason's unit (µs, a channel number, …).
+    Unsigned(u64),
+    /// A signed whole number of the reason's unit (µs).
+    Signed(i64),
+    /// Thousandths of the reason's unit (µA for mA, pC for nC).
+    Milli(u64),
+    /// A value as commanded (a non-finite or negative input), in the reason's unit.
+    Real(f64),
+}
+
+impl Raw {
+    /// Zero (no value).
+    pub const ZERO: Raw = Raw::Unsigned(0);
+
+    /// The value in the reason's unit, as f64: `n as f64`, or `n as f64 / 1000.0` for
+    /// thousandths (correctly rounded, so exact for whole units).
+    pub fn to_f64(self) -> f64 {
+        match self {
+            Raw::Unsigned(n) => n as f64,
+            Raw::Signed(n) => n as f64,
+            Raw::Milli(n) => n as f64 / 1000.0,
+            Raw::Real(x) => x,
+        }
+    }
+}
+
+impl Event {
     /// What was asked (unit: [`Reason::unit`]; NaN where it was not a number).
-    pub requested: f64,
+    pub fn requested(&self) -> f64 {
+        self.requested_raw.to_f64()
+    }
+
     /// What was applied (same unit; 0 for a refusal).
-    pub applied: f64,
+    pub fn applied(&self) -> f64 {
+        self.applied_raw.to_f64()
+    }
+
     /// The limit involved (same unit, or nC for a charge limit; 0 if none).
-    pub limit: f64,
+    pub fn limit(&self) -> f64 {
+        self.limit_raw.to_f64()
+    }
 }
 
 /// The on-time of a channel in the last second, in buckets of 100 ms: the current
@@ -670,18 +721,23 @@ fn ev(
     t_us: u64,
     channel: Option<u8>,
     reason: Reason,
-    requested: f64,
-    applied: f64,
-    limit: f64,
+    requested: Raw,
+    applied: Raw,
+    limit: Raw,
 ) -> Event {
     Event {
         t_us,
         channel,
         reason,
-        requested,
-        applied,
-        limit,
+        requested_raw: requested,
+        applied_raw: applied,
+        limit_raw: limit,
     }
+}
+
+/// A count of µs (or another whole unit) from a `u32` limit.
+fn uint(x: u32) -> Raw {
+    Raw::Unsigned(u64::from(x))
 }
 
 fn ua_to_ma(x: u32) -> f64 {
@@ -692,6 +748,11 @@ fn ua_to_ma(x: u32) -> f64 {
     } else {
         f64::from(x) / 1000.0
     }
+}
+
+/// µA, shown in mA.
+fn ua(x: u32) -> Raw {
+    Raw::Milli(u64::from(x))
 }
 
 impl Supervisor {
@@ -796,15 +857,15 @@ impl Supervisor {
         let silent = now_us.saturating_sub(self.last_feed_us);
         if !self.watchdog_tripped && silent > u64::from(self.limits.watchdog_timeout_us) {
             self.watchdog_tripped = true;
-            let limit = f64::from(self.limits.watchdog_timeout_us);
+            let limit = uint(self.limits.watchdog_timeout_us);
             self.record(
                 sink,
                 ev(
                     now_us,
                     None,
                     Reason::WatchdogTrip,
-                    silent as f64,
-                    0.0,
+                    Raw::Unsigned(silent),
+                    Raw::ZERO,
                     limit,
                 ),
             );
@@ -816,7 +877,17 @@ impl Supervisor {
     pub fn emergency_stop(&mut self, now_us: u64, sink: &mut impl EventSink) {
         if !self.estop {
             self.estop = true;
-            self.record(sink, ev(now_us, None, Reason::EmergencyStop, 0.0, 0.0, 0.0));
+            self.record(
+                sink,
+                ev(
+                    now_us,
+                    None,
+                    Reason::EmergencyStop,
+                    Raw::ZERO,
+                    Raw::ZERO,
+                    Raw::ZERO,
+                ),
+            );
         }
     }
 
@@ -826,7 +897,14 @@ impl Supervisor {
             self.estop = false;
             self.record(
                 sink,
-                ev(now_us, None, Reason::EmergencyStopReset, 0.0, 0.0, 0.0),
+                ev(
+                    now_us,
+                    None,
+                    Reason::EmergencyStopReset,
+                    Raw::ZERO,
+                    Raw::ZERO,
+                    Raw::ZERO,
+                ),
             );
         }
     }
@@ -837,7 +915,17 @@ impl Supervisor {
     /// (returns false, with an event) while the emergency stop is latched.
     pub fn rearm(&mut self, now_us: u64, sink: &mut impl EventSink) -> bool {
         if self.estop {
-            self.record(sink, ev(now_us, None, Reason::RearmRefused, 0.0, 0.0, 0.0));
+            self.record(
+                sink,
+                ev(
+                    now_us,
+                    None,
+                    Reason::RearmRefused,
+                    Raw::ZERO,
+                    Raw::ZERO,
+                    Raw::ZERO,
+                ),
+            );
             return false;
         }
         self.watchdog_tripped = false;
@@ -848,7 +936,17 @@ impl Supervisor {
             c.last_width_us = 0;
             c.ramp_from_zero = true;
         }
-        self.record(sink, ev(now_us, None, Reason::Rearmed, 0.0, 0.0, 0.0));
+        self.record(
+            sink,
+            ev(
+                now_us,
+                None,
+                Reason::Rearmed,
+                Raw::ZERO,
+                Raw::ZERO,
+                Raw::ZERO,
+            ),
+        );
         true
     }
 
@@ -879,38 +977,89 @@ impl Supervisor {
         if self.estop {
             self.record(
                 sink,
-                ev(t_us, chan, Reason::EmergencyStopActive, 0.0, 0.0, 0.0),
+                ev(
+                    t_us,
+                    chan,
+                    Reason::EmergencyStopActive,
+                    Raw::ZERO,
+                    Raw::ZERO,
+                    Raw::ZERO,
+                ),
             );
             return None;
         }
         self.check_watchdog(t_us, sink);
         if self.watchdog_tripped {
-            self.record(sink, ev(t_us, chan, Reason::WatchdogTripped, 0.0, 0.0, 0.0));
+            self.record(
+                sink,
+                ev(
+                    t_us,
+                    chan,
+                    Reason::WatchdogTripped,
+                    Raw::ZERO,
+                    Raw::ZERO,
+                    Raw::ZERO,
+                ),
+            );
             return None;
         }
         let Some(lim) = self.limits.channel(ch).copied() else {
             self.record(
                 sink,
-                ev(t_us, None, Reason::UnknownChannel, f64::from(ch), 0.0, 0.0),
+                ev(
+                    t_us,
+                    None,
+                    Reason::UnknownChannel,
+                    uint(u32::from(ch)),
+                    Raw::ZERO,
+                    Raw::ZERO,
+                ),
             );
             return None;
         };
         let idx = usize::from(ch);
         if self.channels.get(idx).is_some_and(|s| s.faulted) {
-            self.record(sink, ev(t_us, chan, Reason::ChannelFaulted, 0.0, 0.0, 0.0));
+            self.record(
+                sink,
+                ev(
+                    t_us,
+                    chan,
+                    Reason::ChannelFaulted,
+                    Raw::ZERO,
+                    Raw::ZERO,
+                    Raw::ZERO,
+                ),
+            );
             return None;
         }
         if t_us < self.last_command_us {
-            let last = self.last_command_us as f64;
+            let last = Raw::Unsigned(self.last_command_us);
             self.record(
                 sink,
-                ev(t_us, chan, Reason::OutOfOrder, t_us as f64, 0.0, last),
+                ev(
+                    t_us,
+                    chan,
+                    Reason::OutOfOrder,
+                    Raw::Unsigned(t_us),
+                    Raw::ZERO,
+                    last,
+                ),
             );
             return None;
         }
         self.last_command_us = t_us;
         if !cmd.biphasic {
-            self.record(sink, ev(t_us, chan, Reason::Monophasic, 0.0, 0.0, 0.0));
+            self.record(
+                sink,
+                ev(
+                    t_us,
+                    chan,
+                    Reason::Monophasic,
+                    Raw::ZERO,
+                    Raw::ZERO,
+                    Raw::ZERO,
+                ),
+            );
             return None;
         }
         // Non-finite or negative: refuse and put the channel in its safe state.
@@ -918,13 +1067,33 @@ impl Supervisor {
         if let Some(bad) = raw.iter().find(|x| !x.is_finite()) {
             let v = bad.to_f64();
             self.fault(idx);
-            self.record(sink, ev(t_us, chan, Reason::NonFinite, v, 0.0, 0.0));
+            self.record(
+                sink,
+                ev(
+                    t_us,
+                    chan,
+                    Reason::NonFinite,
+                    Raw::Real(v),
+                    Raw::ZERO,
+                    Raw::ZERO,
+                ),
+            );
             return None;
         }
         if let Some(bad) = raw.iter().find(|x| **x < T::zero()) {
             let v = bad.to_f64();
             self.fault(idx);
-            self.record(sink, ev(t_us, chan, Reason::Negative, v, 0.0, 0.0));
+            self.record(
+                sink,
+                ev(
+                    t_us,
+                    chan,
+                    Reason::Negative,
+                    Raw::Real(v),
+                    Raw::ZERO,
+                    Raw::ZERO,
+                ),
+            );
             return None;
         }
         let (Some(mut width), Some(mut amp), Some(mut gap)) = (
@@ -946,10 +1115,17 @@ impl Supervisor {
         if let Some(last) = state.last_pulse_us {
             let since = t_us.saturating_sub(last);
             if since < u64::from(lim.min_interval_us) {
-                let limit = f64::from(lim.min_interval_us);
+                let limit = uint(lim.min_interval_us);
                 self.record(
                     sink,
-                    ev(t_us, chan, Reason::TooSoon, since as f64, 0.0, limit),
+                    ev(
+                        t_us,
+                        chan,
+                        Reason::TooSoon,
+                        Raw::Unsigned(since),
+                        Raw::ZERO,
+                        limit,
+                    ),
                 );
                 return None;
             }
@@ -971,15 +1147,15 @@ impl Supervisor {
         };
         let train_len = t_us.saturating_sub(train_start);
         if train_len >= lim.max_train_us {
-            let limit = lim.max_train_us as f64;
+            let limit = Raw::Unsigned(lim.max_train_us);
             self.record(
                 sink,
                 ev(
                     t_us,
                     chan,
                     Reason::TrainTooLong,
-                    train_len as f64,
-                    0.0,
+                    Raw::Unsigned(train_len),
+                    Raw::ZERO,
                     limit,
                 ),
             );
@@ -987,17 +1163,17 @@ impl Supervisor {
         }
         // Absolute clamps.
         if amp > lim.max_amplitude_ua {
-            let (r, l) = (ua_to_ma(amp), ua_to_ma(lim.max_amplitude_ua));
+            let (r, l) = (ua(amp), ua(lim.max_amplitude_ua));
             self.record(sink, ev(t_us, chan, Reason::AmplitudeClamped, r, l, l));
             amp = lim.max_amplitude_ua;
         }
         if width > lim.max_phase_width_us {
-            let (r, l) = (f64::from(width), f64::from(lim.max_phase_width_us));
+            let (r, l) = (uint(width), uint(lim.max_phase_width_us));
             self.record(sink, ev(t_us, chan, Reason::WidthClamped, r, l, l));
             width = lim.max_phase_width_us;
         }
         if gap > lim.max_interphase_gap_us {
-            let (r, l) = (f64::from(gap), f64::from(lim.max_interphase_gap_us));
+            let (r, l) = (uint(gap), uint(lim.max_interphase_gap_us));
             self.record(sink, ev(t_us, chan, Reason::GapClamped, r, l, l));
             gap = lim.max_interphase_gap_us;
         }
@@ -1013,31 +1189,24 @@ impl Supervisor {
         };
         let a2 = step(prev_amp, amp, lim.max_amplitude_step_ua);
         if a2 != amp {
-            let l = ua_to_ma(lim.max_amplitude_step_ua);
+            let l = ua(lim.max_amplitude_step_ua);
             self.record(
                 sink,
-                ev(
-                    t_us,
-                    chan,
-                    Reason::AmplitudeRateLimited,
-                    ua_to_ma(amp),
-                    ua_to_ma(a2),
-                    l,
-                ),
+                ev(t_us, chan, Reason::AmplitudeRateLimited, ua(amp), ua(a2), l),
             );
             amp = a2;
         }
         let w2 = step(prev_width, width, lim.max_width_step_us);
         if w2 != width {
-            let l = f64::from(lim.max_width_step_us);
+            let l = uint(lim.max_width_step_us);
             self.record(
                 sink,
                 ev(
                     t_us,
                     chan,
                     Reason::WidthRateLimited,
-                    f64::from(width),
-                    f64::from(w2),
+                    uint(width),
+                    uint(w2),
                     l,
                 ),
             );
@@ -1050,15 +1219,15 @@ impl Supervisor {
         let max_pc = lim.max_charge_pc();
         if u64::from(amp) * u64::from(width) > max_pc {
             let w3 = (max_pc / u64::from(amp)).min(u64::from(width)) as u32;
-            let limit_nc = max_pc as f64 / 1000.0;
+            let limit_nc = Raw::Milli(max_pc);
             self.record(
                 sink,
                 ev(
                     t_us,
                     chan,
                     Reason::ChargeClamped,
-                    f64::from(width),
-                    f64::from(w3),
+                    uint(width),
+                    uint(w3),
                     limit_nc,
                 ),
             );
@@ -1081,15 +1250,15 @@ impl Supervisor {
         duty.advance(t_us);
         let on = 2 * u64::from(width);
         if duty.total() + on > u64::from(lim.max_on_time_per_s_us) {
-            let limit = f64::from(lim.max_on_time_per_s_us);
+            let limit = uint(lim.max_on_time_per_s_us);
             self.record(
                 sink,
                 ev(
                     t_us,
                     chan,
                     Reason::DutyExceeded,
-                    (duty.total() + on) as f64,
-                    0.0,
+                    Raw::Unsigned(duty.total() + on),
+                    Raw::ZERO,
                     limit,
                 ),
             );
@@ -1099,9 +1268,14 @@ impl Supervisor {
         if let Some(free) = self.stage_free_at {
             let earliest = free.saturating_add(u64::from(self.limits.min_channel_gap_us));
             if t_us < earliest {
-                let limit = f64::from(self.limits.min_channel_gap_us);
-                let gap_now = t_us as f64 - free as f64;
-                self.record(sink, ev(t_us, chan, Reason::Overlap, gap_now, 0.0, limit));
+                let limit = uint(self.limits.min_channel_gap_us);
+                // Negative (t_us < free); exact as today's `t as f64 - free as f64` below
+                // 2^53 µs (285 years).
+                let gap_now = Raw::Signed(t_us.wrapping_sub(free) as i64);
+                self.record(
+                    sink,
+                    ev(t_us, chan, Reason::Overlap, gap_now, Raw::ZERO, limit),
+                );
                 return None;
             }
         }
@@ -1130,15 +1304,15 @@ impl Supervisor {
         delay_us: u64,
         sink: &mut impl EventSink,
     ) {
-        let limit = f64::from(self.limits.max_schedule_delay_us);
+        let limit = uint(self.limits.max_schedule_delay_us);
         self.record(
             sink,
             ev(
                 t_us,
                 Some(channel),
                 Reason::ScheduleDelayExceeded,
-                delay_us as f64,
-                0.0,
+                Raw::Unsigned(delay_us),
+                Raw::ZERO,
                 limit,
             ),
         );
@@ -1513,7 +1687,7 @@ mod tests {
         assert!(p.is_balanced());
         assert_eq!(ev.len(), 2);
         assert_eq!(ev[0].reason, Reason::AmplitudeClamped);
-        assert_eq!((ev[0].requested, ev[0].applied), (45.5, 30.0));
+        assert_eq!((ev[0].requested(), ev[0].applied()), (45.5, 30.0));
         assert_eq!(ev[1].reason, Reason::WidthClamped);
     }
 
@@ -1595,7 +1769,7 @@ mod tests {
             .unwrap();
         assert_eq!(p.first.width_us, 200); // 50 mA × 200 µs = 10 µC
         assert_eq!(ev[0].reason, Reason::ChargeClamped);
-        assert_eq!(ev[0].limit, 10_000.0);
+        assert_eq!(ev[0].limit(), 10_000.0);
     }
 
     #[test]

@@ -541,9 +541,9 @@ pub fn record_events(rec: &mut Recorder, events: &[Event]) -> Result<()> {
                 e.t_us.into(),
                 e.channel.map_or(Value::Null, Value::from),
                 e.reason.name().into(),
-                number(e.requested),
-                number(e.applied),
-                number(e.limit),
+                number(e.requested()),
+                number(e.applied()),
+                number(e.limit()),
                 e.reason.unit().into(),
             ],
         )?;

@@ -204,9 +204,9 @@ pub fn write_events_csv(events: &[Event], w: &mut dyn Write) -> std::io::Result<
             e.t_us,
             ch,
             e.reason.name(),
-            e.requested,
-            e.applied,
-            e.limit,
+            e.requested(),
+            e.applied(),
+            e.limit(),
             e.reason.unit()
         )?;
     }
