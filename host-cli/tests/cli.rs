@@ -3,11 +3,12 @@
 
 use std::collections::BTreeSet;
 use std::fs;
-use std::path::{Path, PathBuf};
 use std::process::Command;
 
 /// The binary under test.
-const BIN: &str = env!("CARGO_BIN_EXE_myostim");
+mod common;
+
+use common::{run, run_ok, s, Run, Scratch, BIN};
 
 /// The example pattern: 20 Hz quadriceps, pulse width 42→420 µs over 1 s, held to
 /// 3 s, then off until 5 s.
@@ -22,91 +23,6 @@ quadriceps_force_N,quadriceps_recruitment,quadriceps_torque_N_m,quadriceps_pi_c,
 quadriceps_stiffness_N_per_m,quadriceps_ce_strain,\
 hamstrings_force_N,hamstrings_recruitment,hamstrings_torque_N_m,hamstrings_pi_c,\
 hamstrings_stiffness_N_per_m,hamstrings_ce_strain";
-
-/// A scratch directory per test, `in/` for inputs and `out/` for outputs, removed when
-/// dropped.
-struct Scratch {
-    root: PathBuf,
-}
-
-impl Scratch {
-    fn new(test: &str) -> Self {
-        let root =
-            std::env::temp_dir().join(format!("myostim-cli-test-{}-{test}", std::process::id()));
-        let _ = fs::remove_dir_all(&root);
-        fs::create_dir_all(root.join("in")).unwrap();
-        fs::create_dir_all(root.join("out")).unwrap();
-        Scratch { root }
-    }
-
-    /// A path in the input directory.
-    fn input(&self, name: &str) -> PathBuf {
-        self.root.join("in").join(name)
-    }
-
-    /// Writes an input file and returns its path.
-    fn write_input(&self, name: &str, text: &str) -> PathBuf {
-        let p = self.input(name);
-        fs::write(&p, text).unwrap();
-        p
-    }
-
-    /// A path in the output directory.
-    fn out(&self, name: &str) -> PathBuf {
-        self.root.join("out").join(name)
-    }
-
-    /// The names of everything in the output directory (hidden files included).
-    fn out_entries(&self) -> Vec<String> {
-        let mut names: Vec<String> = fs::read_dir(self.root.join("out"))
-            .unwrap()
-            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-            .collect();
-        names.sort();
-        names
-    }
-}
-
-impl Drop for Scratch {
-    fn drop(&mut self) {
-        let _ = fs::remove_dir_all(&self.root);
-    }
-}
-
-/// What a run of the binary gave.
-#[derive(Debug)]
-struct Run {
-    code: Option<i32>,
-    stdout: String,
-    stderr: String,
-}
-
-fn run(args: &[&str]) -> Run {
-    let out = Command::new(BIN)
-        .args(args)
-        .output()
-        .expect("cannot start the myostim binary");
-    Run {
-        code: out.status.code(),
-        stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
-        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
-    }
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().expect("temporary paths are UTF-8")
-}
-
-/// Runs and asserts success; returns the run.
-fn run_ok(args: &[&str]) -> Run {
-    let r = run(args);
-    assert_eq!(r.code, Some(0), "myostim {args:?} failed: {r:#?}");
-    assert!(
-        r.stderr.is_empty(),
-        "myostim {args:?} wrote to stderr: {r:#?}"
-    );
-    r
-}
 
 /// Runs a command that must fail with `code`, checks stderr (starts with `Error:` for
 /// code 1, contains every needle, no panic) and that the output directory is still
@@ -235,7 +151,7 @@ fn model_show_knee_prints_the_model_as_toml() {
 
 #[test]
 fn model_show_out_writes_the_same_text_and_simulate_reads_it_back() {
-    let scratch = Scratch::new("model_round_trip");
+    let scratch = Scratch::new("cli", "model_round_trip");
     let stdout = default_model_text();
 
     let model = scratch.out("knee.toml");
@@ -259,7 +175,7 @@ fn model_show_out_writes_the_same_text_and_simulate_reads_it_back() {
     // The file really is read: a changed force changes the trajectory.
     let weaker = scratch.write_input(
         "weaker.toml",
-        &stdout.replacen(
+        stdout.replacen(
             "max_isometric_force_N = 330.0",
             "max_isometric_force_N = 200.0",
             1,
@@ -275,7 +191,7 @@ fn model_show_out_writes_the_same_text_and_simulate_reads_it_back() {
 
 #[test]
 fn model_show_out_into_a_missing_directory_fails_cleanly() {
-    let scratch = Scratch::new("model_show_bad_out");
+    let scratch = Scratch::new("cli", "model_show_bad_out");
     let target = scratch.out("no/such/dir/knee.toml");
     let r = assert_fails(
         &scratch,
@@ -292,7 +208,7 @@ fn model_show_out_into_a_missing_directory_fails_cleanly() {
 
 #[test]
 fn simulate_example_pattern_to_csv() {
-    let scratch = Scratch::new("simulate_csv");
+    let scratch = Scratch::new("cli", "simulate_csv");
     let out = scratch.out("x.csv");
     run_ok(&sim_args("default", PATTERN, s(&out)));
     assert_eq!(scratch.out_entries(), ["x.csv"], "temporary file left");
@@ -360,7 +276,7 @@ fn simulate_example_pattern_to_csv() {
 
 #[test]
 fn simulate_json_format_and_json_summary() {
-    let scratch = Scratch::new("simulate_json");
+    let scratch = Scratch::new("cli", "simulate_json");
     let csv_out = scratch.out("x.csv");
     run_ok(&sim_args("default", PATTERN, s(&csv_out)));
     let csv = Csv::parse(&fs::read_to_string(&csv_out).unwrap());
@@ -405,7 +321,7 @@ fn simulate_json_format_and_json_summary() {
 
 #[test]
 fn simulate_quiet_prints_nothing() {
-    let scratch = Scratch::new("simulate_quiet");
+    let scratch = Scratch::new("cli", "simulate_quiet");
     let loud = scratch.out("loud.csv");
     let r = run_ok(&sim_args("default", PATTERN, s(&loud)));
     assert!(
@@ -436,10 +352,10 @@ fn simulate_quiet_prints_nothing() {
 
 #[test]
 fn model_with_unknown_key_is_refused() {
-    let scratch = Scratch::new("model_unknown_key");
+    let scratch = Scratch::new("cli", "model_unknown_key");
     let model = scratch.write_input(
         "unknown.toml",
-        &default_model_text().replace("[joint]\n", "[joint]\nmass_kg = 4.5\n"),
+        default_model_text().replace("[joint]\n", "[joint]\nmass_kg = 4.5\n"),
     );
     let out = scratch.out("x.csv");
     assert_fails(
@@ -452,14 +368,14 @@ fn model_with_unknown_key_is_refused() {
 
 #[test]
 fn model_with_nan_or_negative_value_is_refused() {
-    let scratch = Scratch::new("model_bad_value");
+    let scratch = Scratch::new("cli", "model_bad_value");
     let text = default_model_text();
     assert!(text.contains("max_isometric_force_N = 330.0"), "{text}");
     let out = scratch.out("x.csv");
     for (name, value, shown) in [("nan", "nan", "NaN"), ("negative", "-330.0", "-330")] {
         let model = scratch.write_input(
             &format!("{name}.toml"),
-            &text.replacen(
+            text.replacen(
                 "max_isometric_force_N = 330.0",
                 &format!("max_isometric_force_N = {value}"),
                 1,
@@ -480,10 +396,10 @@ fn model_with_nan_or_negative_value_is_refused() {
 
 #[test]
 fn pattern_above_the_pulse_width_ceiling_is_refused() {
-    let scratch = Scratch::new("pattern_421");
+    let scratch = Scratch::new("cli", "pattern_421");
     let text = fs::read_to_string(PATTERN).unwrap();
     assert!(text.contains("378, 420, 0]"), "the example pattern changed");
-    let pattern = scratch.write_input("pw421.json", &text.replace("378, 420, 0]", "378, 421, 0]"));
+    let pattern = scratch.write_input("pw421.json", text.replace("378, 420, 0]", "378, 421, 0]"));
     let out = scratch.out("x.csv");
     assert_fails(
         &scratch,
@@ -495,7 +411,7 @@ fn pattern_above_the_pulse_width_ceiling_is_refused() {
 
 #[test]
 fn pattern_shorter_than_the_duration_is_refused() {
-    let scratch = Scratch::new("pattern_short");
+    let scratch = Scratch::new("cli", "pattern_short");
     let text = fs::read_to_string(PATTERN).unwrap();
     assert!(
         text.contains("\"duration_s\": 5.0"),
@@ -503,7 +419,7 @@ fn pattern_shorter_than_the_duration_is_refused() {
     );
     let pattern = scratch.write_input(
         "short.json",
-        &text.replace("\"duration_s\": 5.0", "\"duration_s\": 4.5"),
+        text.replace("\"duration_s\": 5.0", "\"duration_s\": 4.5"),
     );
     let out = scratch.out("x.csv");
     assert_fails(
@@ -516,7 +432,7 @@ fn pattern_shorter_than_the_duration_is_refused() {
 
 #[test]
 fn missing_or_unreadable_pattern_is_refused() {
-    let scratch = Scratch::new("pattern_unreadable");
+    let scratch = Scratch::new("cli", "pattern_unreadable");
     let out = scratch.out("x.csv");
     let missing = scratch.input("no-such-pattern.json");
     assert_fails(
@@ -538,7 +454,7 @@ fn missing_or_unreadable_pattern_is_refused() {
 
 #[test]
 fn malformed_pattern_json_names_line_and_column() {
-    let scratch = Scratch::new("pattern_malformed");
+    let scratch = Scratch::new("cli", "pattern_malformed");
     // The comma after the format is missing: the parser stops at line 3, column 3.
     let pattern = scratch.write_input(
         "malformed.json",
@@ -564,7 +480,7 @@ fn malformed_pattern_json_names_line_and_column() {
 
 #[test]
 fn zero_step_is_refused() {
-    let scratch = Scratch::new("step_zero");
+    let scratch = Scratch::new("cli", "step_zero");
     let out = scratch.out("x.csv");
     let mut args = sim_args("default", PATTERN, s(&out));
     args.extend(["--step-us", "0"]);
@@ -573,7 +489,7 @@ fn zero_step_is_refused() {
 
 #[test]
 fn bad_settings_are_refused() {
-    let scratch = Scratch::new("bad_settings");
+    let scratch = Scratch::new("cli", "bad_settings");
     let out = scratch.out("x.csv");
     let cases: [(&[&str], &str); 4] = [
         (&["--output-every", "0"], "output_every"),
@@ -593,7 +509,7 @@ fn bad_settings_are_refused() {
 
 #[test]
 fn usage_errors_exit_with_2() {
-    let scratch = Scratch::new("usage_errors");
+    let scratch = Scratch::new("cli", "usage_errors");
     let out = scratch.out("x.csv");
     assert_fails(&scratch, &["frobnicate"], 2, &["frobnicate"]);
     assert_fails(
@@ -631,13 +547,13 @@ fn usage_errors_exit_with_2() {
 
 #[test]
 fn failed_run_leaves_an_existing_output_unchanged() {
-    let scratch = Scratch::new("keep_old_output");
+    let scratch = Scratch::new("cli", "keep_old_output");
     let text = fs::read_to_string(PATTERN).unwrap();
     let bad_pattern =
-        scratch.write_input("pw421.json", &text.replace("378, 420, 0]", "378, 421, 0]"));
+        scratch.write_input("pw421.json", text.replace("378, 420, 0]", "378, 421, 0]"));
     let bad_model = scratch.write_input(
         "unknown.toml",
-        &default_model_text().replace("[joint]\n", "[joint]\nmass_kg = 4.5\n"),
+        default_model_text().replace("[joint]\n", "[joint]\nmass_kg = 4.5\n"),
     );
     let out = scratch.out("x.csv");
     let old = "old content\nthat must survive\n";
@@ -665,7 +581,7 @@ fn failed_run_leaves_an_existing_output_unchanged() {
 
 #[test]
 fn unwritable_output_fails_without_leftovers() {
-    let scratch = Scratch::new("unwritable_output");
+    let scratch = Scratch::new("cli", "unwritable_output");
     // The output path is a directory: the rename over it must fail.
     let dir = scratch.out("taken");
     fs::create_dir(&dir).unwrap();
@@ -690,19 +606,19 @@ fn unwritable_output_fails_without_leftovers() {
 fn error_messages_do_not_repeat_themselves() {
     // anyhow's `{:#}` prints the source chain; a message that already embeds its source
     // must not be followed by the same text again.
-    let scratch = Scratch::new("no_repeats");
+    let scratch = Scratch::new("cli", "no_repeats");
     let out = scratch.out("x.csv");
     let missing = scratch.input("no-such-pattern.json");
     let neg = scratch.write_input(
         "neg.toml",
-        &default_model_text().replacen(
+        default_model_text().replacen(
             "max_isometric_force_N = 330.0",
             "max_isometric_force_N = -330.0",
             1,
         ),
     );
     let text = fs::read_to_string(PATTERN).unwrap();
-    let pw = scratch.write_input("pw421.json", &text.replace("378, 420, 0]", "378, 421, 0]"));
+    let pw = scratch.write_input("pw421.json", text.replace("378, 420, 0]", "378, 421, 0]"));
     for (args, phrase) in [
         (sim_args("default", s(&missing), s(&out)), "(os error 2)"),
         (

@@ -5,10 +5,11 @@
 
 use std::fs;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 /// The binary under test.
-const BIN: &str = env!("CARGO_BIN_EXE_myostim");
+mod common;
+
+use common::{run, run_ok, s, Run, Scratch};
 
 /// The golden corpus of supervised patterns.
 fn golden_dir() -> PathBuf {
@@ -36,95 +37,6 @@ fn case_limits(case: &Path) -> Option<PathBuf> {
 fn golden(case: &Path, ext: &str) -> String {
     let p = case.with_extension(ext);
     fs::read_to_string(&p).unwrap_or_else(|_| panic!("missing {}", p.display()))
-}
-
-/// A scratch directory per test, `in/` for inputs and `out/` for outputs, removed when
-/// dropped.
-struct Scratch {
-    root: PathBuf,
-}
-
-impl Scratch {
-    fn new(test: &str) -> Self {
-        let root = std::env::temp_dir().join(format!(
-            "myostim-cli-pattern-test-{}-{test}",
-            std::process::id()
-        ));
-        let _ = fs::remove_dir_all(&root);
-        fs::create_dir_all(root.join("in")).unwrap();
-        fs::create_dir_all(root.join("out")).unwrap();
-        Scratch { root }
-    }
-
-    fn input(&self, name: &str) -> PathBuf {
-        self.root.join("in").join(name)
-    }
-
-    fn write_input(&self, name: &str, bytes: impl AsRef<[u8]>) -> PathBuf {
-        let p = self.input(name);
-        fs::write(&p, bytes).unwrap();
-        p
-    }
-
-    fn out(&self, name: &str) -> PathBuf {
-        self.root.join("out").join(name)
-    }
-
-    /// Everything in the output directory (hidden files included), sorted.
-    fn out_entries(&self) -> Vec<String> {
-        let mut names: Vec<String> = fs::read_dir(self.root.join("out"))
-            .unwrap()
-            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-            .collect();
-        names.sort();
-        names
-    }
-
-    fn clear_out(&self) {
-        for n in self.out_entries() {
-            fs::remove_file(self.out(&n)).unwrap();
-        }
-    }
-}
-
-impl Drop for Scratch {
-    fn drop(&mut self) {
-        let _ = fs::remove_dir_all(&self.root);
-    }
-}
-
-#[derive(Debug)]
-struct Run {
-    code: Option<i32>,
-    stdout: String,
-    stderr: String,
-}
-
-fn run(args: &[&str]) -> Run {
-    let out = Command::new(BIN)
-        .args(args)
-        .output()
-        .expect("cannot start the myostim binary");
-    Run {
-        code: out.status.code(),
-        stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
-        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
-    }
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().expect("temporary paths are UTF-8")
-}
-
-/// Runs and asserts success with nothing on stderr.
-fn run_ok(args: &[&str]) -> Run {
-    let r = run(args);
-    assert_eq!(r.code, Some(0), "myostim {args:?} failed: {r:#?}");
-    assert!(
-        r.stderr.is_empty(),
-        "myostim {args:?} wrote to stderr: {r:#?}"
-    );
-    r
 }
 
 /// Runs a command that must fail with exit code 1: stderr starts with `Error: `,
@@ -218,7 +130,7 @@ fn validate_accepts_every_golden_pattern_within_its_limits() {
 
 #[test]
 fn validate_lists_every_violation_with_channel_sample_value_and_limit() {
-    let sc = Scratch::new("validate_violations");
+    let sc = Scratch::new("cli-pattern", "validate_violations");
     let pat = sc.write_input("over.json", OVER_LIMITS);
     let r = assert_fails(
         &sc,
@@ -238,7 +150,7 @@ fn validate_lists_every_violation_with_channel_sample_value_and_limit() {
 
 #[test]
 fn validate_applies_the_limits_file() {
-    let sc = Scratch::new("validate_limits");
+    let sc = Scratch::new("cli-pattern", "validate_limits");
     let pat = sc.write_input("over.json", OVER_LIMITS);
     // Wider limits (still under the code's 130 mA and 200 Hz ceilings) admit it …
     let wide = sc.write_input(
@@ -272,7 +184,7 @@ fn validate_applies_the_limits_file() {
 
 #[test]
 fn supervise_writes_the_golden_pulses_and_events_byte_for_byte() {
-    let sc = Scratch::new("supervise_golden");
+    let sc = Scratch::new("cli-pattern", "supervise_golden");
     for case in cases() {
         let (pulses, events) = supervise_texts(&sc, &case, case_limits(&case).as_deref());
         assert!(
@@ -290,7 +202,7 @@ fn supervise_writes_the_golden_pulses_and_events_byte_for_byte() {
 
 #[test]
 fn supervise_applies_the_limits_file() {
-    let sc = Scratch::new("supervise_limits");
+    let sc = Scratch::new("cli-pattern", "supervise_limits");
     let case = golden_dir().join("clamped_triplets.json");
     let own = case_limits(&case).expect("clamped_triplets has its own limits");
     let (with, with_events) = supervise_texts(&sc, &case, Some(&own));
@@ -328,7 +240,7 @@ fn supervise_applies_the_limits_file() {
 
 #[test]
 fn supervise_json_summary_counts_what_it_wrote() {
-    let sc = Scratch::new("supervise_json");
+    let sc = Scratch::new("cli-pattern", "supervise_json");
     let case = golden_dir().join("clamped_triplets.json");
     let limits = case_limits(&case).unwrap();
     let out = sc.out("p.csv");
@@ -380,7 +292,7 @@ fn supervise_json_summary_counts_what_it_wrote() {
 
 #[test]
 fn supervise_refuses_a_pattern_over_the_limits_and_writes_nothing() {
-    let sc = Scratch::new("supervise_refuses");
+    let sc = Scratch::new("cli-pattern", "supervise_refuses");
     let pat = sc.write_input("over.json", OVER_LIMITS);
     let (p, e) = (sc.out("p.csv"), sc.out("e.csv"));
     let r = assert_fails(
@@ -407,7 +319,7 @@ fn supervise_refuses_a_pattern_over_the_limits_and_writes_nothing() {
 
 #[test]
 fn encode_decode_round_trip() {
-    let sc = Scratch::new("round_trip");
+    let sc = Scratch::new("cli-pattern", "round_trip");
     for case in cases() {
         let bin = sc.input("p.bin");
         let r = run_ok(&["pattern", "encode", s(&case), "--out", s(&bin)]);
@@ -439,7 +351,7 @@ fn encode_decode_round_trip() {
 
 #[test]
 fn embedded_limits_tighten_the_players() {
-    let sc = Scratch::new("embedded");
+    let sc = Scratch::new("cli-pattern", "embedded");
     let case = golden_dir().join("quadriceps_ramp_20hz.json");
     let step = sc.write_input(
         "step.toml",
@@ -503,7 +415,7 @@ fn corruptions(bytes: &[u8]) -> Vec<(String, Vec<u8>)> {
 
 #[test]
 fn corrupted_device_bytes_are_rejected_and_nothing_is_written() {
-    let sc = Scratch::new("corrupted");
+    let sc = Scratch::new("cli-pattern", "corrupted");
     let case = golden_dir().join("quadriceps_ramp_20hz.json");
     let bin = sc.input("good.bin");
     run_ok(&["pattern", "encode", s(&case), "--out", s(&bin)]);
@@ -567,7 +479,7 @@ fn corrupted_device_bytes_are_rejected_and_nothing_is_written() {
 
 #[test]
 fn bad_limits_files_name_the_key_and_the_value() {
-    let sc = Scratch::new("bad_limits");
+    let sc = Scratch::new("cli-pattern", "bad_limits");
     let case = golden_dir().join("quadriceps_ramp_20hz.json");
     let bad: [(&str, &[&str]); 5] = [
         (
@@ -635,7 +547,7 @@ fn bad_limits_files_name_the_key_and_the_value() {
 
 #[test]
 fn limits_show_output_parses_back_through_limits() {
-    let sc = Scratch::new("limits_show");
+    let sc = Scratch::new("cli-pattern", "limits_show");
     let defaults = run_ok(&["limits", "show"]).stdout;
     assert!(defaults.contains("[device]") && defaults.contains("[channels.default]"));
     assert!(defaults.contains("max_amplitude_mA = 100.0"), "{defaults}");
