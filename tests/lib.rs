@@ -35,3 +35,25 @@ pub fn ramp(
     .to_pattern()
     .expect("valid ramp")
 }
+
+/// The "subject" of the identification tests and benchmark: the default model with every
+/// identified parameter moved away from the default (which serves as the prior, the
+/// starting point of the identification).
+pub fn identification_subject() -> myostim_core::knee::KneeParams<f64> {
+    let mut m = myostim_core::knee::KneeParams::<f64>::default();
+    m.quadriceps.l_ext = 0.41;
+    m.quadriceps.moment_arm = 0.042;
+    m.joint.static_torque = 12.4;
+    m.joint.rest_angle = 88f64.to_radians();
+    m.joint.inertia = 0.30;
+    m.joint.damping = 1.25;
+    m.quadriceps.b = 0.52;
+    m.quadriceps.l0 = 0.41 + 0.042 * 55f64.to_radians();
+    m.quadriceps.c2 = 7.0;
+    m.quadriceps.c3 = 0.5;
+    m.quadriceps.f_cm = 300.0;
+    m.quadriceps.k_cm = 3000.0;
+    m.quadriceps.u_c = 10.0;
+    m.quadriceps.u_r = 5.0;
+    m
+}

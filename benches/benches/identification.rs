@@ -13,25 +13,7 @@ use myostim_core::knee::KneeParams;
 use myostim_host::identify::protocol::{simulate_protocol, Noise, Protocol, ProtocolOptions};
 use myostim_host::identify::{identify, Step};
 
-/// The subject of the integration tests (tests/tests/identification.rs).
-fn subject() -> KneeParams<f64> {
-    let mut m = KneeParams::<f64>::default();
-    m.quadriceps.l_ext = 0.41;
-    m.quadriceps.moment_arm = 0.042;
-    m.joint.static_torque = 12.4;
-    m.joint.rest_angle = 88f64.to_radians();
-    m.joint.inertia = 0.30;
-    m.joint.damping = 1.25;
-    m.quadriceps.b = 0.52;
-    m.quadriceps.l0 = 0.41 + 0.042 * 55f64.to_radians();
-    m.quadriceps.c2 = 7.0;
-    m.quadriceps.c3 = 0.5;
-    m.quadriceps.f_cm = 300.0;
-    m.quadriceps.k_cm = 3000.0;
-    m.quadriceps.u_c = 10.0;
-    m.quadriceps.u_r = 5.0;
-    m
-}
+use myostim_integration_tests::identification_subject as subject;
 
 fn protocol(noise: Noise) -> Protocol {
     simulate_protocol(
