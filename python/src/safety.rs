@@ -264,17 +264,41 @@ fn str_array<'py>(py: Python<'py>, items: Vec<&str>) -> PyResult<Bound<'py, PyAn
     np.call_method("array", (items,), Some(&kwargs))
 }
 
+/// The player tick as the host takes it (µs, `u32`): a Python int outside that range
+/// (negative, or above 2³² − 1 µs) is the same settings error as a zero tick, naming
+/// the value, rather than pyo3's bare `OverflowError`.
+fn tick(value: &Bound<'_, PyAny>) -> PyResult<u32> {
+    if let Ok(t) = value.extract::<u32>() {
+        return Ok(t);
+    }
+    if value.is_instance_of::<pyo3::types::PyInt>() {
+        return Err(to_py(myostim_host::Error::Settings(format!(
+            "player tick {value} µs: it must be between 1 and {} µs",
+            u32::MAX
+        ))));
+    }
+    Err(pyo3::exceptions::PyTypeError::new_err(format!(
+        "tick_us must be an int (µs), not {}",
+        value.get_type().name()?
+    )))
+}
+
 /// Runs the core's scheduler and safety supervisor over `pattern` (within `limits`,
 /// default the built-in surface limits; a simulated clock ticking every `tick_us` µs
 /// and feeding the watchdog), exactly as the stimulator does.
 #[pyfunction]
-#[pyo3(name = "supervise", signature = (pattern, limits=None, *, tick_us=DEFAULT_TICK_US))]
+#[pyo3(
+    name = "supervise",
+    signature = (pattern, limits=None, *, tick_us=None),
+    text_signature = "(pattern, limits=None, *, tick_us=1000)"
+)]
 fn py_supervise<'py>(
     py: Python<'py>,
     pattern: &Pattern,
     limits: Option<&PyLimits>,
-    tick_us: u32,
+    tick_us: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let tick_us = tick_us.map_or(Ok(DEFAULT_TICK_US), tick)?;
     let l = or_default(limits);
     let p = pattern.inner.clone();
     let r = py

@@ -145,6 +145,11 @@ def test_supervise_tick_is_a_keyword_and_the_gil_is_released():
         myostim.supervise(pattern, None, 500)  # type: ignore[misc]
     with pytest.raises(myostim.SimulationError, match="tick 0"):
         myostim.supervise(pattern, tick_us=0)
+    for bad in (-1, 2**32, 10**30):
+        with pytest.raises(myostim.SimulationError, match=f"tick {bad} µs"):
+            myostim.supervise(pattern, tick_us=bad)
+    with pytest.raises(TypeError, match="tick_us must be an int"):
+        myostim.supervise(pattern, tick_us=1.5)  # type: ignore[arg-type]
 
 
 # --------------------------------------------------------------------------------------
