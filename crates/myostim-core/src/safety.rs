@@ -615,47 +615,84 @@ impl Event {
 /// bucket and the ten before it, so the total covers at least the last full second
 /// (between 1.0 and 1.1 s: conservative; with ten buckets it would cover only 0.9–1 s
 /// and let up to one bucket's on-time more through in a sliding second).
+///
+/// Bucket `b` holds the on-time of `[b·100 ms, (b + 1)·100 ms)` in slot `b mod 11`. The
+/// window keeps its total and the start of the next bucket, so that a pulse costs no
+/// 64-bit division (emulated on the MCU, about 45 instructions each): crossing into
+/// later buckets steps slot by slot (at most eleven), and only a pause of more than
+/// 1.1 s, after which every bucket is empty, divides to find the new bucket.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 struct DutyWindow {
-    buckets: [u32; DutyWindow::BUCKETS as usize],
-    current: u64,
+    buckets: [u32; DutyWindow::BUCKETS],
+    /// The slot of the current bucket, `current mod 11`.
+    slot: usize,
+    /// The start of the bucket after the current one, `(current + 1)·100 ms` (µs);
+    /// `u64::MAX` (not a multiple of 100 ms) when the current bucket is the last.
+    next_start_us: u64,
+    /// The sum of the buckets (µs).
+    total_us: u64,
 }
 
 impl DutyWindow {
     const BUCKET_US: u64 = 100_000;
-    const BUCKETS: u64 = 11;
+    const BUCKETS: usize = 11;
 
     fn new() -> Self {
         DutyWindow {
-            buckets: [0; DutyWindow::BUCKETS as usize],
-            current: 0,
+            buckets: [0; DutyWindow::BUCKETS],
+            slot: 0,
+            next_start_us: Self::BUCKET_US,
+            total_us: 0,
         }
     }
 
+    /// Moves the window to the bucket of `t_us` (µs), emptying the buckets it passes;
+    /// an earlier time leaves it where it is.
     fn advance(&mut self, t_us: u64) {
-        let b = t_us / Self::BUCKET_US;
-        if b > self.current {
-            let n = (b - self.current).min(Self::BUCKETS);
-            for k in 1..=n {
-                let idx = ((self.current + k) % Self::BUCKETS) as usize;
-                if let Some(slot) = self.buckets.get_mut(idx) {
-                    *slot = 0;
-                }
+        for _ in 0..Self::BUCKETS {
+            if t_us < self.next_start_us || self.next_start_us == u64::MAX {
+                return;
             }
-            self.current = b;
+            self.slot = if self.slot + 1 == Self::BUCKETS {
+                0
+            } else {
+                self.slot + 1
+            };
+            if let Some(b) = self.buckets.get_mut(self.slot) {
+                self.total_us = self.total_us.saturating_sub(u64::from(*b));
+                *b = 0;
+            }
+            self.next_start_us = self.next_start_us.saturating_add(Self::BUCKET_US);
+        }
+        if t_us >= self.next_start_us && self.next_start_us != u64::MAX {
+            // More than eleven buckets on: all of them are empty now (total 0).
+            let (current, slot) = match u32::try_from(t_us) {
+                // Hardware divisions below 2^32 µs (71 min).
+                Ok(t) => {
+                    let b = t / Self::BUCKET_US as u32;
+                    (u64::from(b), (b % Self::BUCKETS as u32) as usize)
+                }
+                Err(_) => {
+                    let b = t_us / Self::BUCKET_US;
+                    (b, (b % Self::BUCKETS as u64) as usize)
+                }
+            };
+            self.slot = slot;
+            self.next_start_us = current.saturating_add(1).saturating_mul(Self::BUCKET_US);
         }
     }
 
+    /// The on-time in the window (µs).
     fn total(&self) -> u64 {
-        self.buckets.iter().map(|&x| u64::from(x)).sum()
+        self.total_us
     }
 
+    /// Adds `on_us` (µs) to the current bucket (saturating at `u32::MAX`).
     fn add(&mut self, on_us: u32) {
-        if let Some(slot) = self
-            .buckets
-            .get_mut((self.current % Self::BUCKETS) as usize)
-        {
-            *slot = slot.saturating_add(on_us);
+        if let Some(b) = self.buckets.get_mut(self.slot) {
+            let new = b.saturating_add(on_us);
+            self.total_us += u64::from(new - *b);
+            *b = new;
         }
     }
 }
@@ -702,6 +739,30 @@ impl<F: FnMut(&Event)> EventSink for F {
 
 /// Events counted per channel (the last row: device-wide).
 pub type Counts = [[u32; Reason::COUNT]; MAX_CHANNELS + 1];
+
+/// A command's width, amplitude and interphase gap quantized to whole µs, µA and µs
+/// ([`quantize`]; `None` for NaN, ±∞ or a negative value).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct Quantized {
+    /// Phase width (µs).
+    pub(crate) width_us: Option<u32>,
+    /// Amplitude (µA).
+    pub(crate) amplitude_ua: Option<u32>,
+    /// Interphase gap (µs).
+    pub(crate) gap_us: Option<u32>,
+}
+
+impl Quantized {
+    /// `cmd` quantized.
+    #[inline]
+    pub(crate) fn of<T: Real>(cmd: &PulseCommand<T>) -> Self {
+        Quantized {
+            width_us: quantize(cmd.phase_width_us, 1.0),
+            amplitude_ua: quantize(cmd.amplitude_ma, 1000.0),
+            gap_us: quantize(cmd.interphase_gap_us, 1.0),
+        }
+    }
+}
 
 /// The safety supervisor (see the module docs).
 #[derive(Debug, Clone)]
@@ -953,15 +1014,16 @@ impl Supervisor {
     /// An upper bound of the duration (µs) of the pulse `cmd` would give, used by the
     /// scheduler to keep channels apart before the supervisor has decided.
     pub fn duration_bound<T: Real>(&self, cmd: &PulseCommand<T>) -> u64 {
-        let Some(lim) = self.limits.channel(cmd.channel) else {
+        self.duration_bound_quantized(cmd.channel, &Quantized::of(cmd))
+    }
+
+    /// [`Supervisor::duration_bound`] of a command already quantized.
+    pub(crate) fn duration_bound_quantized(&self, channel: u8, q: &Quantized) -> u64 {
+        let Some(lim) = self.limits.channel(channel) else {
             return 0;
         };
-        let w = quantize(cmd.phase_width_us, 1.0)
-            .unwrap_or(0)
-            .min(lim.max_phase_width_us);
-        let g = quantize(cmd.interphase_gap_us, 1.0)
-            .unwrap_or(0)
-            .min(lim.max_interphase_gap_us);
+        let w = q.width_us.unwrap_or(0).min(lim.max_phase_width_us);
+        let g = q.gap_us.unwrap_or(0).min(lim.max_interphase_gap_us);
         2 * u64::from(w) + u64::from(g)
     }
 
@@ -969,6 +1031,18 @@ impl Supervisor {
     pub fn submit<T: Real>(
         &mut self,
         cmd: &PulseCommand<T>,
+        t_us: u64,
+        sink: &mut impl EventSink,
+    ) -> Option<BiphasicPulse> {
+        self.submit_quantized(cmd, &Quantized::of(cmd), t_us, sink)
+    }
+
+    /// [`Supervisor::submit`] with `q = Quantized::of(cmd)` given (the pattern player
+    /// quantizes each command once for both the scheduler's bound and the decision).
+    pub(crate) fn submit_quantized<T: Real>(
+        &mut self,
+        cmd: &PulseCommand<T>,
+        q: &Quantized,
         t_us: u64,
         sink: &mut impl EventSink,
     ) -> Option<BiphasicPulse> {
@@ -1096,23 +1170,28 @@ impl Supervisor {
             );
             return None;
         }
-        let (Some(mut width), Some(mut amp), Some(mut gap)) = (
-            quantize(cmd.phase_width_us, 1.0),
-            quantize(cmd.amplitude_ma, 1000.0),
-            quantize(cmd.interphase_gap_us, 1.0),
-        ) else {
+        let (Some(mut width), Some(mut amp), Some(mut gap)) =
+            (q.width_us, q.amplitude_ua, q.gap_us)
+        else {
             return None; // unreachable: checked above
         };
         if width == 0 || amp == 0 {
             return None; // no pulse asked for
         }
-        let state = self
-            .channels
-            .get(idx)
-            .copied()
-            .unwrap_or(ChannelState::new());
+        // The channel's timing and ramp state (its duty window is updated in place below,
+        // not copied).
+        let (last_pulse_us, train_start_us, last_amplitude_ua, last_width_us, ramp_from_zero) =
+            self.channels.get(idx).map_or((None, 0, 0, 0, false), |s| {
+                (
+                    s.last_pulse_us,
+                    s.train_start_us,
+                    s.last_amplitude_ua,
+                    s.last_width_us,
+                    s.ramp_from_zero,
+                )
+            });
         // Minimum interval between pulses of the channel.
-        if let Some(last) = state.last_pulse_us {
+        if let Some(last) = last_pulse_us {
             let since = t_us.saturating_sub(last);
             if since < u64::from(lim.min_interval_us) {
                 let limit = uint(lim.min_interval_us);
@@ -1131,19 +1210,14 @@ impl Supervisor {
             }
         }
         // Trains: a long pause starts a new one, which ramps up from zero.
-        let new_train = state
-            .last_pulse_us
+        let new_train = last_pulse_us
             .is_none_or(|last| t_us.saturating_sub(last) > u64::from(lim.train_break_us));
         let (train_start, prev_amp, prev_width) = if new_train {
             (t_us, 0, 0)
-        } else if state.ramp_from_zero {
-            (state.train_start_us, 0, 0)
+        } else if ramp_from_zero {
+            (train_start_us, 0, 0)
         } else {
-            (
-                state.train_start_us,
-                state.last_amplitude_ua,
-                state.last_width_us,
-            )
+            (train_start_us, last_amplitude_ua, last_width_us)
         };
         let train_len = t_us.saturating_sub(train_start);
         if train_len >= lim.max_train_us {
@@ -1245,11 +1319,15 @@ impl Supervisor {
             },
             gap,
         );
-        // Duty: on-time in the last second.
-        let mut duty = state.duty;
-        duty.advance(t_us);
+        // Duty: on-time in the last second. The window is moved to `t_us` in place even
+        // if the pulse is then refused: moving it to a time and later to a later one is
+        // the same as moving it to the later one (and commands come in time order).
+        let duty_us = self.channels.get_mut(idx).map_or(0, |s| {
+            s.duty.advance(t_us);
+            s.duty.total()
+        });
         let on = 2 * u64::from(width);
-        if duty.total() + on > u64::from(lim.max_on_time_per_s_us) {
+        if duty_us + on > u64::from(lim.max_on_time_per_s_us) {
             let limit = uint(lim.max_on_time_per_s_us);
             self.record(
                 sink,
@@ -1257,7 +1335,7 @@ impl Supervisor {
                     t_us,
                     chan,
                     Reason::DutyExceeded,
-                    Raw::Unsigned(duty.total() + on),
+                    Raw::Unsigned(duty_us + on),
                     Raw::ZERO,
                     limit,
                 ),
@@ -1280,14 +1358,13 @@ impl Supervisor {
             }
         }
         // Emit.
-        duty.add(on as u32);
         if let Some(s) = self.channels.get_mut(idx) {
+            s.duty.add(on as u32);
             s.last_pulse_us = Some(t_us);
             s.train_start_us = train_start;
             s.last_amplitude_ua = amp;
             s.last_width_us = width;
             s.ramp_from_zero = false;
-            s.duty = duty;
         }
         self.stage_free_at = Some(pulse.end_us());
         self.emitted += 1;
@@ -1840,6 +1917,90 @@ mod tests {
             .submit(&cmd(0, 420.0, 5.0), 1_060_000, &mut sink)
             .is_none());
         assert_eq!(s.count(Some(0), Reason::DutyExceeded), 1);
+    }
+
+    /// The division-free window against the definition (bucket `t / 100 ms` in slot
+    /// `bucket mod 11`, the buckets passed emptied, the total summed afresh), on random
+    /// time sequences: steps within a bucket, across a few, and pauses beyond 1.1 s,
+    /// near 2^32 µs and at the end of the u64 range.
+    #[test]
+    fn the_duty_window_keeps_the_definitions_buckets_and_total() {
+        struct Reference {
+            buckets: [u32; 11],
+            current: u64,
+        }
+        impl Reference {
+            fn advance(&mut self, t: u64) {
+                let b = t / 100_000;
+                if b > self.current {
+                    for k in 1..=(b - self.current).min(11) {
+                        self.buckets[((self.current + k) % 11) as usize] = 0;
+                    }
+                    self.current = b;
+                }
+            }
+            fn add(&mut self, on: u32) {
+                let slot = &mut self.buckets[(self.current % 11) as usize];
+                *slot = slot.saturating_add(on);
+            }
+        }
+        let mut x = 0x2545_f491_4f6c_dd1du64;
+        let mut next = move || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x
+        };
+        let mut checks = 0;
+        for start in [0u64, (1 << 32) - 3_000_000, u64::MAX - 5_000_000] {
+            for _ in 0..200 {
+                let (mut w, mut r) = (
+                    DutyWindow::new(),
+                    Reference {
+                        buckets: [0; 11],
+                        current: 0,
+                    },
+                );
+                let mut t = start;
+                for _ in 0..300 {
+                    t = t.saturating_add(match next() % 8 {
+                        0..=3 => next() % 20_000,
+                        4 | 5 => next() % 400_000,
+                        6 => 1_000_000 + next() % 1_500_000,
+                        _ => 0,
+                    });
+                    w.advance(t);
+                    r.advance(t);
+                    if next() % 2 == 0 {
+                        let on = if next() % 50 == 0 {
+                            u32::MAX - 7
+                        } else {
+                            (next() % 841) as u32
+                        };
+                        w.add(on);
+                        r.add(on);
+                    }
+                    assert_eq!(
+                        w.buckets[w.slot],
+                        r.buckets[(r.current % 11) as usize],
+                        "t {t}"
+                    );
+                    assert_eq!(
+                        w.total(),
+                        r.buckets.iter().map(|&b| u64::from(b)).sum::<u64>()
+                    );
+                    // Slot by slot, from the current one back.
+                    for k in 0..11 {
+                        assert_eq!(
+                            w.buckets[(w.slot + 11 - k) % 11],
+                            r.buckets[((r.current + 11 - k as u64) % 11) as usize]
+                        );
+                    }
+                    checks += 1;
+                }
+            }
+        }
+        assert_eq!(checks, 3 * 200 * 300);
     }
 
     #[test]

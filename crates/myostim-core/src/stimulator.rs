@@ -16,7 +16,9 @@
 //! ([`check_pattern`]); one violation and it is refused.
 
 use crate::pattern::{Pattern, Pulse, PulseTimes};
-use crate::safety::{check_pattern, Event, EventSink, Limits, Scheduler, Supervisor, MAX_CHANNELS};
+use crate::safety::{
+    check_pattern, Event, EventSink, Limits, Quantized, Scheduler, Supervisor, MAX_CHANNELS,
+};
 use crate::stim::{BiphasicPulse, PulseCommand};
 use crate::units::Micros;
 use crate::Real;
@@ -166,10 +168,12 @@ impl<'a, T: Real> Stimulator<'a, T> {
                 interphase_gap_us: self.gaps.get(ch).copied().unwrap_or(T::zero()),
                 biphasic: true,
             };
-            let duration = self.supervisor.duration_bound(&cmd);
+            // Quantized once, for the scheduler's bound and the supervisor's decision.
+            let q = Quantized::of(&cmd);
+            let duration = self.supervisor.duration_bound_quantized(cmd.channel, &q);
             match self.scheduler.place(t, duration) {
                 Ok(start) => {
-                    if let Some(p) = self.supervisor.submit(&cmd, start, events) {
+                    if let Some(p) = self.supervisor.submit_quantized(&cmd, &q, start, events) {
                         pulses(&p);
                     }
                 }
