@@ -382,6 +382,14 @@ impl<'a, T: Real> Channel<'a, T> {
             last_onset: None,
             group_in_train: 0,
             group: None,
+            period: None,
+            ahead: Ahead {
+                t: 0,
+                period: 0,
+                from: 0,
+                count: 0,
+                ended: true,
+            },
         }
     }
 }
@@ -428,9 +436,28 @@ struct Group<T> {
     amplitude: Current<T>,
 }
 
+/// The look-ahead of a ramp-down: the group onsets known to follow the current one in
+/// its train, counted up to the ramp's length. It is kept from one onset to the next of
+/// the same train (each onset then steps it by one group at most), so a group costs
+/// O(1) look-ahead instead of O(`ramp_down_pulses`).
+#[derive(Debug, Clone, Copy)]
+struct Ahead {
+    /// The last onset counted (µs since the pattern's start).
+    t: u64,
+    /// The period at that onset (µs).
+    period: u64,
+    /// The index of the sample in force at that onset.
+    from: usize,
+    /// Onsets counted after the current group's.
+    count: u8,
+    /// True when no onset of the train follows the last one counted.
+    ended: bool,
+}
+
 /// Iterator over the pulses of one channel (see the module docs for the timing rule).
 /// Allocation-free; each call advances a cursor, so a whole channel costs O(pulses +
-/// samples), plus a look-ahead of at most `ramp_down_pulses` groups per group.
+/// samples): a sample's period is computed once, and the ramp-down's look-ahead steps
+/// one group per group ([`Ahead`]).
 #[derive(Debug, Clone)]
 pub struct PulseTimes<'a, T = f64> {
     samples: &'a [Sample<T>],
@@ -443,6 +470,11 @@ pub struct PulseTimes<'a, T = f64> {
     last_onset: Option<(u64, u64)>,
     group_in_train: u32,
     group: Option<Group<T>>,
+    /// `(index, Frequency::period_us)` of the last sample whose period was needed.
+    period: Option<(usize, Option<u64>)>,
+    /// The ramp-down's look-ahead (meaningful from the first onset on, when the shape
+    /// has a ramp-down).
+    ahead: Ahead,
 }
 
 impl<'a, T: Real> PulseTimes<'a, T> {
@@ -465,33 +497,61 @@ impl<'a, T: Real> PulseTimes<'a, T> {
             .map(|s| (i, s))
     }
 
-    /// How many further group onsets the current train has after one at `t` with
-    /// period `period`, counting at most `cap`.
-    fn remaining_in_train(&self, mut t: u64, mut period: u64, cap: u8) -> u8 {
-        let mut n = 0u8;
-        let mut from = self.cursor;
-        while n < cap {
-            t = t.saturating_add(period);
-            match self.active_at(from, t) {
-                Some((i, s)) => {
-                    n += 1;
-                    // The same sample has the same period (`period` is the cursor
-                    // sample's on entry): computed again only for a new sample.
-                    if i != from {
-                        period = match s.frequency.period_us() {
-                            Some(p) => p,
-                            None => break,
-                        };
-                    }
-                    from = i;
-                }
-                None => break,
+    /// The period (µs) of sample `i` (`Frequency::period_us`), computed once per sample.
+    fn period_of(&mut self, i: usize, s: &Sample<T>) -> Option<u64> {
+        match self.period {
+            Some((j, p)) if j == i => p,
+            _ => {
+                let p = s.frequency.period_us();
+                self.period = Some((i, p));
+                p
             }
         }
-        n
     }
 
-    fn ramp_scale(&self, t: u64, period: u64) -> Option<(u32, u32)> {
+    /// How many further group onsets the current train has after the group onset at
+    /// `t` (period `period`, in the cursor's sample), counting at most `cap`.
+    /// `continues`: the onset continues the train of the previous one, whose look-ahead
+    /// counted it first (the same onsets follow, with the same periods and samples), so
+    /// the look-ahead carries on from where it stopped.
+    fn remaining_in_train(&mut self, t: u64, period: u64, continues: bool, cap: u8) -> u8 {
+        let mut a = if continues {
+            Ahead {
+                count: self.ahead.count.saturating_sub(1),
+                ..self.ahead
+            }
+        } else {
+            Ahead {
+                t,
+                period,
+                from: self.cursor,
+                count: 0,
+                ended: false,
+            }
+        };
+        while !a.ended && a.count < cap {
+            a.t = a.t.saturating_add(a.period);
+            match self.active_at(a.from, a.t) {
+                Some((i, s)) => {
+                    a.count += 1;
+                    // The same sample has the same period: computed again only for a
+                    // new sample.
+                    if i != a.from {
+                        match s.frequency.period_us() {
+                            Some(p) => a.period = p,
+                            None => a.ended = true,
+                        }
+                    }
+                    a.from = i;
+                }
+                None => a.ended = true,
+            }
+        }
+        self.ahead = a;
+        a.count
+    }
+
+    fn ramp_scale(&mut self, t: u64, period: u64, continues: bool) -> Option<(u32, u32)> {
         let k = self.group_in_train;
         let up = u32::from(self.shape.ramp_up_pulses);
         let down = self.shape.ramp_down_pulses;
@@ -500,7 +560,7 @@ impl<'a, T: Real> PulseTimes<'a, T> {
             scale = Some((k, up + 1));
         }
         if down > 0 {
-            let r = u32::from(self.remaining_in_train(t, period, down));
+            let r = u32::from(self.remaining_in_train(t, period, continues, down));
             if r < u32::from(down) {
                 let d = (r + 1, u32::from(down) + 1);
                 // Keep the smaller of the two fractions.
@@ -557,8 +617,8 @@ impl<'a, T: Real> Iterator for PulseTimes<'a, T> {
                 }
             }
             let s = *self.samples.get(self.cursor)?;
-            let period = match (s.is_active(), s.frequency.period_us()) {
-                (true, Some(p)) => p,
+            let period = match s.is_active().then(|| self.period_of(self.cursor, &s)) {
+                Some(Some(p)) => p,
                 _ => {
                     // Inactive: the next chance is the next sample's start.
                     self.candidate = self.samples.get(self.cursor + 1).map(|n| n.start.0);
@@ -574,7 +634,7 @@ impl<'a, T: Real> Iterator for PulseTimes<'a, T> {
             } else {
                 1
             };
-            let amplitude = match self.ramp_scale(t, period) {
+            let amplitude = match self.ramp_scale(t, period, continues) {
                 Some((num, den)) => {
                     // num ≤ den ≤ 256 are exact in T, and their quotient in T is the
                     // f64 quotient rounded to T (f32: the test
@@ -859,5 +919,177 @@ mod train_tests {
             },
         };
         assert!(c.validate(0, Micros(1000)).is_err());
+    }
+}
+
+/// [`PulseTimes`] (with its period cache and its incremental look-ahead) against a
+/// reference written from the module docs' rule alone: all group onsets first, each
+/// with its train, then the ramps from each onset's position in its train and the
+/// number of onsets after it, then the bursts.
+#[cfg(test)]
+mod reference_tests {
+    use super::*;
+    use std::vec::Vec;
+
+    fn reference<T: Real>(samples: &[Sample<T>], shape: TrainShape, end: u64) -> Vec<Pulse<T>> {
+        // (onset, sample index, train number)
+        let mut onsets: Vec<(u64, usize, u32)> = Vec::new();
+        let mut candidate = Some(0u64);
+        let mut last: Option<(u64, u64)> = None;
+        let mut train = 0u32;
+        while let Some(t) = candidate {
+            if t >= end {
+                break;
+            }
+            let i = samples.iter().rposition(|s| s.start.0 <= t).unwrap();
+            let s = &samples[i];
+            match s.frequency.period_us() {
+                Some(p) if s.is_active() => {
+                    if last.is_none_or(|(lo, lp)| lo + lp != t) {
+                        train += 1;
+                    }
+                    onsets.push((t, i, train));
+                    last = Some((t, p));
+                    candidate = Some(t + p);
+                }
+                _ => {
+                    last = None;
+                    candidate = samples.get(i + 1).map(|n| n.start.0);
+                }
+            }
+        }
+        let mut out = Vec::new();
+        for (n, &(t, i, train)) in onsets.iter().enumerate() {
+            let k = onsets[..n].iter().filter(|o| o.2 == train).count() as u32 + 1;
+            let after = onsets[n + 1..].iter().filter(|o| o.2 == train).count() as u32;
+            let (up, down) = (
+                u32::from(shape.ramp_up_pulses),
+                u32::from(shape.ramp_down_pulses),
+            );
+            let mut fractions = Vec::new();
+            if k <= up {
+                fractions.push((k, up + 1));
+            }
+            if down > 0 && after < down {
+                fractions.push((after + 1, down + 1));
+            }
+            // The smaller fraction (the ramp-up's on a tie).
+            let scale = fractions
+                .into_iter()
+                .reduce(|a, d| if a.0 * d.1 <= d.0 * a.1 { a } else { d });
+            let s = &samples[i];
+            let amplitude = match scale {
+                Some((num, den)) => {
+                    let f = T::from_f64(f64::from(num)) / T::from_f64(f64::from(den));
+                    Current::new(s.amplitude.ma() * f).unwrap_or(Current::zero())
+                }
+                None => s.amplitude,
+            };
+            for b in 0..shape.burst {
+                let tb = t + u64::from(b) * u64::from(shape.burst_spacing_us);
+                if tb >= end {
+                    return out;
+                }
+                out.push(Pulse {
+                    t: Micros(tb),
+                    pulse_width: s.pulse_width,
+                    amplitude,
+                    burst_index: b,
+                });
+            }
+        }
+        out
+    }
+
+    /// xorshift64*: a fixed, seeded sequence (no dependency).
+    struct Rng(u64);
+    impl Rng {
+        fn next(&mut self) -> u64 {
+            self.0 ^= self.0 >> 12;
+            self.0 ^= self.0 << 25;
+            self.0 ^= self.0 >> 27;
+            self.0.wrapping_mul(0x2545_f491_4f6c_dd1d)
+        }
+        fn below(&mut self, n: u64) -> u64 {
+            self.next() % n
+        }
+    }
+
+    fn random_channel<T: Real>(r: &mut Rng) -> (Vec<Sample<T>>, TrainShape, u64) {
+        let n = 1 + r.below(6) as usize;
+        let mut t = 0u64;
+        let mut samples = Vec::new();
+        for _ in 0..n {
+            let pick = |r: &mut Rng, zero_one_in: u64, max: f64| {
+                if r.below(zero_one_in) == 0 {
+                    0.0
+                } else {
+                    // Whole, halves and arbitrary values.
+                    match r.below(3) {
+                        0 => (1 + r.below(max as u64)) as f64,
+                        1 => (1 + r.below(2 * max as u64)) as f64 / 2.0,
+                        _ => (r.below(1 << 20) as f64 / (1 << 20) as f64) * max,
+                    }
+                }
+            };
+            let hz = match r.below(4) {
+                0 => 1.0e6 / (1000 + r.below(200_000)) as f64, // off-grid periods
+                _ => pick(r, 8, 100.0),
+            };
+            samples.push(Sample {
+                start: Micros(t),
+                pulse_width: PulseWidth::new(T::from_f64(pick(r, 8, 420.0))).unwrap(),
+                amplitude: Current::new(T::from_f64(pick(r, 8, 100.0))).unwrap(),
+                frequency: Frequency::new(T::from_f64(hz)).unwrap(),
+            });
+            // Sample lengths from 0.1 ms to 0.8 s, on and off the ms grid.
+            t += match r.below(3) {
+                0 => 1000 * (1 + r.below(800)),
+                1 => 100 + r.below(800_000),
+                _ => 50_000 * (1 + r.below(8)),
+            };
+        }
+        let shape = TrainShape {
+            burst: 1 + r.below(3) as u8,
+            burst_spacing_us: 1000 + r.below(12_000) as u32,
+            ramp_up_pulses: r.below(6) as u8,
+            ramp_down_pulses: if r.below(4) == 0 {
+                r.below(51) as u8
+            } else {
+                r.below(6) as u8
+            },
+            interphase_gap_us: 100,
+        };
+        let last = samples.last().unwrap().start.0;
+        let end = last + 1 + r.below(1_000_000);
+        (samples, shape, end)
+    }
+
+    fn check<T: Real>(seed: u64, cases: usize) -> usize {
+        let mut r = Rng(seed);
+        let mut pulses = 0;
+        for case in 0..cases {
+            let (samples, shape, end) = random_channel::<T>(&mut r);
+            let want = reference(&samples, shape, end);
+            let got: Vec<Pulse<T>> = Channel {
+                samples: &samples,
+                train: shape,
+            }
+            .pulses(Micros(end))
+            .collect();
+            assert_eq!(got, want, "case {case}: {samples:?} {shape:?} end {end}");
+            pulses += got.len();
+        }
+        pulses
+    }
+
+    #[test]
+    fn pulse_times_equal_the_reference_rule_f32_and_f64() {
+        // 4000 random channels per float type; the pulses compare with `==` (widths and
+        // amplitudes exactly equal).
+        let n32 = check::<f32>(0x9e37_79b9_7f4a_7c15, 4000);
+        let n64 = check::<f64>(0xd1b5_4a32_d192_ed03, 4000);
+        assert!(n32 > 100_000 && n64 > 100_000, "{n32} {n64}");
+        eprintln!("pulses compared: {n32} (f32), {n64} (f64)");
     }
 }
