@@ -443,6 +443,9 @@ struct MuscleDriver<'a, T: Real> {
     next: Option<Pulse<T>>,
     last: Option<Micros>,
     alpha: T,
+    /// The width `alpha` was computed from: a pulse of the same width reuses it (the
+    /// same value; one `exp` less per pulse of a train at constant width).
+    alpha_width: Option<PulseWidth<T>>,
     /// `(t0, seconds from the last pulse to t0)` for the current `last`, so that the
     /// eight evaluations of an RK4 sub-interval convert the µs offset once (the
     /// conversion, `Real::micros_to_seconds`); the same value as computed afresh.
@@ -473,6 +476,7 @@ impl<'a, T: Real> MuscleDriver<'a, T> {
             next,
             last: None,
             alpha: T::zero(),
+            alpha_width: None,
             since0: None,
         }
     }
@@ -553,7 +557,10 @@ impl<'a, T: Real> MuscleDriver<'a, T> {
         if let Some(pulse) = self.next {
             self.last = Some(pulse.t);
             self.since0 = None;
-            self.alpha = p.recruitment(pulse.pulse_width);
+            if self.alpha_width != Some(pulse.pulse_width) {
+                self.alpha = p.recruitment(pulse.pulse_width);
+                self.alpha_width = Some(pulse.pulse_width);
+            }
             self.next = self.pulses.as_mut().and_then(Iterator::next);
         }
     }
