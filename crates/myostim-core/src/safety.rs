@@ -617,18 +617,17 @@ impl Event {
 /// and let up to one bucket's on-time more through in a sliding second).
 ///
 /// Bucket `b` holds the on-time of `[b·100 ms, (b + 1)·100 ms)` in slot `b mod 11`. The
-/// window keeps its total and the start of the next bucket, so that a pulse costs no
+/// window keeps its total and the start of its current bucket, so that a pulse costs no
 /// 64-bit division (emulated on the MCU, about 45 instructions each): crossing into
 /// later buckets steps slot by slot (at most eleven), and only a pause of more than
 /// 1.1 s, after which every bucket is empty, divides to find the new bucket.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 struct DutyWindow {
     buckets: [u32; DutyWindow::BUCKETS],
-    /// The slot of the current bucket, `current mod 11`.
+    /// The slot of the current bucket `b`, `b mod 11`.
     slot: usize,
-    /// The start of the bucket after the current one, `(current + 1)·100 ms` (µs);
-    /// `u64::MAX` (not a multiple of 100 ms) when the current bucket is the last.
-    next_start_us: u64,
+    /// The start of the current bucket, `b·100 ms` (µs).
+    start_us: u64,
     /// The sum of the buckets (µs).
     total_us: u64,
 }
@@ -641,7 +640,7 @@ impl DutyWindow {
         DutyWindow {
             buckets: [0; DutyWindow::BUCKETS],
             slot: 0,
-            next_start_us: Self::BUCKET_US,
+            start_us: 0,
             total_us: 0,
         }
     }
@@ -649,10 +648,27 @@ impl DutyWindow {
     /// Moves the window to the bucket of `t_us` (µs), emptying the buckets it passes;
     /// an earlier time leaves it where it is.
     fn advance(&mut self, t_us: u64) {
-        for _ in 0..Self::BUCKETS {
-            if t_us < self.next_start_us || self.next_start_us == u64::MAX {
+        let mut passed = 0;
+        // `start_us + BUCKET_US ≤ t_us` without overflow.
+        while t_us.saturating_sub(self.start_us) >= Self::BUCKET_US {
+            if passed == Self::BUCKETS {
+                // Every bucket emptied: move straight to the bucket of `t_us`.
+                let (b, slot) = match u32::try_from(t_us) {
+                    // Hardware divisions below 2^32 µs (71 min).
+                    Ok(t) => {
+                        let b = t / Self::BUCKET_US as u32;
+                        (u64::from(b), (b % Self::BUCKETS as u32) as usize)
+                    }
+                    Err(_) => {
+                        let b = t_us / Self::BUCKET_US;
+                        (b, (b % Self::BUCKETS as u64) as usize)
+                    }
+                };
+                self.slot = slot;
+                self.start_us = b * Self::BUCKET_US;
                 return;
             }
+            passed += 1;
             self.slot = if self.slot + 1 == Self::BUCKETS {
                 0
             } else {
@@ -662,23 +678,7 @@ impl DutyWindow {
                 self.total_us = self.total_us.saturating_sub(u64::from(*b));
                 *b = 0;
             }
-            self.next_start_us = self.next_start_us.saturating_add(Self::BUCKET_US);
-        }
-        if t_us >= self.next_start_us && self.next_start_us != u64::MAX {
-            // More than eleven buckets on: all of them are empty now (total 0).
-            let (current, slot) = match u32::try_from(t_us) {
-                // Hardware divisions below 2^32 µs (71 min).
-                Ok(t) => {
-                    let b = t / Self::BUCKET_US as u32;
-                    (u64::from(b), (b % Self::BUCKETS as u32) as usize)
-                }
-                Err(_) => {
-                    let b = t_us / Self::BUCKET_US;
-                    (b, (b % Self::BUCKETS as u64) as usize)
-                }
-            };
-            self.slot = slot;
-            self.next_start_us = current.saturating_add(1).saturating_mul(Self::BUCKET_US);
+            self.start_us += Self::BUCKET_US;
         }
     }
 
