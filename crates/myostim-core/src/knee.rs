@@ -664,12 +664,19 @@ impl<'a, T: Real> KneeSimulator<'a, T> {
         self.stats
     }
 
-    /// The time derivative of the state at step-local time `local` (s after `t0`).
-    /// `since` holds each muscle's [`MuscleDriver::since_t0`] at the step's start.
+    /// The time derivative of the state at step-local time `local` (s after `t0`), and
+    /// how many of the two muscles' strain-rate denominators were floored (counted into
+    /// [`SimStats`] once per RK4 sub-interval). `since` holds each muscle's
+    /// [`MuscleDriver::since_t0`] at the step's start.
     // Always inlined into `rk4`: the stages' states stay in FPU registers instead of
     // being returned through memory (about 250 instructions per RK4 on the MCU).
     #[inline(always)]
-    fn rhs(&mut self, s: &KneeState<T>, since: (Option<T>, Option<T>), local: T) -> KneeState<T> {
+    fn rhs(
+        &self,
+        s: &KneeState<T>,
+        since: (Option<T>, Option<T>),
+        local: T,
+    ) -> (KneeState<T>, u32) {
         let p = &self.params;
         let theta_dot = s.theta_dot;
         let dq = self.quadriceps.drive_from(&p.quadriceps, since.0, local);
@@ -687,13 +694,13 @@ impl<'a, T: Real> KneeSimulator<'a, T> {
             dh,
             -p.hamstrings.moment_arm * theta_dot,
         );
-        self.stats.denominator_guards += u64::from(q.guarded) + u64::from(h.guarded);
+        let guarded = u32::from(q.guarded) + u32::from(h.guarded);
         let tq = s.quadriceps.f_c.max(T::zero()) * p.quadriceps.moment_arm;
         let th = s.hamstrings.f_c.max(T::zero()) * p.hamstrings.moment_arm;
         let j = &p.joint;
         let theta_r = j.rest_angle - s.theta;
         let acc = (th - tq - j.damping * theta_dot + j.static_torque * theta_r.sin()) / j.inertia;
-        KneeState {
+        let d = KneeState {
             theta: theta_dot,
             theta_dot: acc,
             quadriceps: MuscleState {
@@ -706,7 +713,8 @@ impl<'a, T: Real> KneeSimulator<'a, T> {
                 f_c: h.f_c,
                 eps_c: h.eps_c,
             },
-        }
+        };
+        (d, guarded)
     }
 
     /// One RK4 sub-interval from step-local `a` to `b` (s).
@@ -716,10 +724,11 @@ impl<'a, T: Real> KneeSimulator<'a, T> {
         let mid = a + half;
         let y = self.state;
         let since = (self.quadriceps.since_t0(t0), self.hamstrings.since_t0(t0));
-        let k1 = self.rhs(&y, since, a);
-        let k2 = self.rhs(&y.axpy(half, &k1), since, mid);
-        let k3 = self.rhs(&y.axpy(half, &k2), since, mid);
-        let k4 = self.rhs(&y.axpy(h, &k3), since, b);
+        let (k1, g1) = self.rhs(&y, since, a);
+        let (k2, g2) = self.rhs(&y.axpy(half, &k1), since, mid);
+        let (k3, g3) = self.rhs(&y.axpy(half, &k2), since, mid);
+        let (k4, g4) = self.rhs(&y.axpy(h, &k3), since, b);
+        self.stats.denominator_guards += u64::from(g1 + g2 + g3 + g4);
         let sixth = h / T::from_f64(6.0);
         let two = T::from_f64(2.0);
         let sum = k1.axpy(two, &k2).axpy(two, &k3).axpy(T::one(), &k4);
