@@ -101,10 +101,9 @@ fn parse<'c>(cmdline: &'c [u8], log: &mut Log) -> Option<Options<'c>> {
                 continue;
             }
             _ if w.first() == Some(&b'-') => {
-                log.line(format_args!(
-                    "x,usage: unknown option '{}'",
-                    core::str::from_utf8(w).unwrap_or("?")
-                ));
+                log.part(format_args!("x,usage: unknown option '"));
+                log.bytes(w);
+                log.line(format_args!("'"));
                 return None;
             }
             _ => {
@@ -119,10 +118,9 @@ fn parse<'c>(cmdline: &'c [u8], log: &mut Log) -> Option<Options<'c>> {
         match words.next().and_then(parse_u64) {
             Some(v) => *slot = Some(v),
             None => {
-                log.line(format_args!(
-                    "x,usage: '{}' needs a time in whole µs",
-                    core::str::from_utf8(w).unwrap_or("?")
-                ));
+                log.part(format_args!("x,usage: '"));
+                log.bytes(w);
+                log.line(format_args!("' needs a time in whole µs"));
                 return None;
             }
         }
@@ -288,10 +286,9 @@ fn load(o: &Options<'_>, log: &mut Log, out: &mut DevicePattern) -> Result<(), u
         Some(name) => match semihost::read_file(name, &mut file) {
             Ok(b) => b,
             Err(e) => {
-                log.line(format_args!(
-                    "x,{}: {e}",
-                    core::str::from_utf8(name).unwrap_or("?")
-                ));
+                log.part(format_args!("x,"));
+                log.bytes(name);
+                log.line(format_args!(": {e}"));
                 return Err(status::USAGE);
             }
         },

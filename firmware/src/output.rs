@@ -86,12 +86,42 @@ impl Log {
     }
 
     /// Appends one line (flushing first when the buffer could not take a long one).
+    // Out of line: called from many places (flash).
+    #[inline(never)]
     pub fn line(&mut self, args: core::fmt::Arguments<'_>) {
+        self.part(args);
+        self.push(b'\n');
+    }
+
+    /// Starts or continues a line without ending it (flushing first when the buffer
+    /// could not take a long one).
+    // Out of line: called from many places (flash).
+    #[inline(never)]
+    pub fn part(&mut self, args: core::fmt::Arguments<'_>) {
         if self.len + 256 > self.buf.len() {
             self.flush();
         }
         let _ = self.write_fmt(args);
-        let _ = self.write_str("\n");
+    }
+
+    /// Appends bytes as they are (a name from the command line: not checked for UTF-8,
+    /// which would take half a KiB of flash).
+    // Out of line: called from many places (flash).
+    #[inline(never)]
+    pub fn bytes(&mut self, b: &[u8]) {
+        for &c in b {
+            self.push(c);
+        }
+    }
+
+    fn push(&mut self, b: u8) {
+        if self.len >= self.buf.len() {
+            self.flush();
+        }
+        if let Some(slot) = self.buf.get_mut(self.len) {
+            *slot = b;
+            self.len += 1;
+        }
     }
 
     /// Logs an event: `e,T,CH,NAME,REQ,APP,LIM,UNIT`, the three values raw, as the
@@ -121,15 +151,7 @@ impl Default for Log {
 
 impl Write for Log {
     fn write_str(&mut self, s: &str) -> core::fmt::Result {
-        for &b in s.as_bytes() {
-            if self.len >= self.buf.len() {
-                self.flush();
-            }
-            if let Some(slot) = self.buf.get_mut(self.len) {
-                *slot = b;
-                self.len += 1;
-            }
-        }
+        self.bytes(s.as_bytes());
         Ok(())
     }
 }
@@ -141,7 +163,12 @@ impl core::fmt::Display for Tagged {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match self.0 {
             Raw::Unsigned(n) => write!(f, "u{n}"),
-            Raw::Signed(n) => write!(f, "s{n}"),
+            // Sign and magnitude: the digits of `i64`'s Display with `u64`'s code (the
+            // `i64` formatter is 282 B of flash used nowhere else).
+            Raw::Signed(n) => {
+                let sign = if n < 0 { "-" } else { "" };
+                write!(f, "s{sign}{}", n.unsigned_abs())
+            }
             Raw::Milli(n) => write!(f, "m{n}"),
             Raw::Real(x) => write!(f, "x{:016x}", x.to_bits()),
         }
