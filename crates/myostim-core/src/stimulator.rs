@@ -19,7 +19,7 @@ use crate::pattern::{Pattern, Pulse, PulseTimes};
 use crate::safety::{
     check_pattern, Event, EventSink, Limits, Quantized, Scheduler, Supervisor, MAX_CHANNELS,
 };
-use crate::stim::{BiphasicPulse, PulseCommand};
+use crate::stim::{quantize, BiphasicPulse, PulseCommand};
 use crate::units::Micros;
 use crate::Real;
 
@@ -59,7 +59,10 @@ impl core::fmt::Display for PlayError {
 pub struct Stimulator<'a, T: Real = f32> {
     streams: [Option<PulseTimes<'a, T>>; MAX_CHANNELS],
     heads: [Option<Pulse<T>>; MAX_CHANNELS],
-    gaps: [T; MAX_CHANNELS],
+    /// How many of `heads` are the pattern's channels (the others stay `None`).
+    channels: usize,
+    /// Each channel's interphase gap (µs), and quantized (a channel's gap is constant).
+    gaps: [(T, Option<u32>); MAX_CHANNELS],
     end: Micros,
     scheduler: Scheduler,
     supervisor: Supervisor,
@@ -82,14 +85,15 @@ impl<'a, T: Real> Stimulator<'a, T> {
         let supervisor = Supervisor::new(limits, 0).map_err(PlayError::Limits)?;
         let mut streams: [Option<PulseTimes<'a, T>>; MAX_CHANNELS] = Default::default();
         let mut heads: [Option<Pulse<T>>; MAX_CHANNELS] = [None; MAX_CHANNELS];
-        let mut gaps = [T::zero(); MAX_CHANNELS];
+        let mut gaps = [(T::zero(), Some(0)); MAX_CHANNELS];
         for (i, c) in pattern.channels.iter().enumerate().take(MAX_CHANNELS) {
             let mut p = c.pulses(pattern.end);
             if let Some(h) = heads.get_mut(i) {
                 *h = p.next();
             }
             if let Some(g) = gaps.get_mut(i) {
-                *g = T::from_f64(f64::from(c.train.interphase_gap_us));
+                let gap = T::from_f64(f64::from(c.train.interphase_gap_us));
+                *g = (gap, quantize(gap, 1.0));
             }
             if let Some(s) = streams.get_mut(i) {
                 *s = Some(p);
@@ -98,6 +102,7 @@ impl<'a, T: Real> Stimulator<'a, T> {
         Ok(Stimulator {
             streams,
             heads,
+            channels: pattern.channels.len().min(MAX_CHANNELS),
             gaps,
             end: pattern.end,
             scheduler: Scheduler::new(&limits),
@@ -129,7 +134,7 @@ impl<'a, T: Real> Stimulator<'a, T> {
     /// The earliest pending pulse: its channel and nominal time.
     fn earliest(&self) -> Option<(usize, u64)> {
         let mut best: Option<(usize, u64)> = None;
-        for (i, h) in self.heads.iter().enumerate() {
+        for (i, h) in self.heads.iter().enumerate().take(self.channels) {
             if let Some(p) = h {
                 if best.is_none_or(|(_, t)| p.t.0 < t) {
                     best = Some((i, p.t.0));
@@ -161,15 +166,21 @@ impl<'a, T: Real> Stimulator<'a, T> {
             if let (Some(stream), Some(head)) = (self.streams.get_mut(ch), self.heads.get_mut(ch)) {
                 *head = stream.as_mut().and_then(Iterator::next);
             }
+            let (gap, gap_q) = self.gaps.get(ch).copied().unwrap_or((T::zero(), Some(0)));
             let cmd = PulseCommand {
                 channel: ch as u8,
                 phase_width_us: pulse.pulse_width.us(),
                 amplitude_ma: pulse.amplitude.ma(),
-                interphase_gap_us: self.gaps.get(ch).copied().unwrap_or(T::zero()),
+                interphase_gap_us: gap,
                 biphasic: true,
             };
-            // Quantized once, for the scheduler's bound and the supervisor's decision.
-            let q = Quantized::of(&cmd);
+            // Quantized once, for the scheduler's bound and the supervisor's decision
+            // (the channel's gap once for all its pulses): `Quantized::of(&cmd)`.
+            let q = Quantized {
+                width_us: quantize(cmd.phase_width_us, 1.0),
+                amplitude_ua: quantize(cmd.amplitude_ma, 1000.0),
+                gap_us: gap_q,
+            };
             let duration = self.supervisor.duration_bound_quantized(cmd.channel, &q);
             match self.scheduler.place(t, duration) {
                 Ok(start) => {
