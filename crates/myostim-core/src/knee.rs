@@ -441,11 +441,15 @@ struct MuscleDriver<'a, T: Real> {
     end: Micros,
     pulses: Option<PulseTimes<'a, T>>,
     next: Option<Pulse<T>>,
+    /// The index of the sample `next` comes from ([`PulseTimes::sample`]).
+    next_sample: usize,
     last: Option<Micros>,
     alpha: T,
-    /// The width `alpha` was computed from: a pulse of the same width reuses it (the
-    /// same value; one `exp` less per pulse of a train at constant width).
-    alpha_width: Option<PulseWidth<T>>,
+    /// The sample whose width `alpha` was computed from: a pulse of the same sample
+    /// reuses it (one `exp` less per pulse of a train). Keyed on the sample, not on the
+    /// width's value: two samples' widths may compare equal and still differ (the host's
+    /// dual numbers compare their values only).
+    alpha_sample: Option<usize>,
     /// `(t0, seconds from the last pulse to t0)` for the current `last`, so that the
     /// eight evaluations of an RK4 sub-interval convert the µs offset once (the
     /// conversion, `Real::micros_to_seconds`); the same value as computed afresh.
@@ -469,14 +473,16 @@ impl<'a, T: Real> MuscleDriver<'a, T> {
             .pulses(end)
         });
         let next = pulses.as_mut().and_then(Iterator::next);
+        let next_sample = pulses.as_ref().map_or(0, PulseTimes::sample);
         MuscleDriver {
             channel,
             end,
             pulses,
             next,
+            next_sample,
             last: None,
             alpha: T::zero(),
-            alpha_width: None,
+            alpha_sample: None,
             since0: None,
         }
     }
@@ -557,11 +563,12 @@ impl<'a, T: Real> MuscleDriver<'a, T> {
         if let Some(pulse) = self.next {
             self.last = Some(pulse.t);
             self.since0 = None;
-            if self.alpha_width != Some(pulse.pulse_width) {
+            if self.alpha_sample != Some(self.next_sample) {
                 self.alpha = p.recruitment(pulse.pulse_width);
-                self.alpha_width = Some(pulse.pulse_width);
+                self.alpha_sample = Some(self.next_sample);
             }
             self.next = self.pulses.as_mut().and_then(Iterator::next);
+            self.next_sample = self.pulses.as_ref().map_or(0, PulseTimes::sample);
         }
     }
 }

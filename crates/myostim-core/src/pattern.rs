@@ -497,6 +497,12 @@ impl<'a, T: Real> PulseTimes<'a, T> {
             .map(|s| (i, s))
     }
 
+    /// The index (in the channel's samples) of the sample the last pulse returned by
+    /// `next` comes from: its width is that sample's. 0 before the first pulse.
+    pub fn sample(&self) -> usize {
+        self.cursor
+    }
+
     /// The period (µs) of sample `i` (`Frequency::period_us`), computed once per sample.
     fn period_of(&mut self, i: usize, s: &Sample<T>) -> Option<u64> {
         match self.period {
@@ -931,7 +937,12 @@ mod reference_tests {
     use super::*;
     use std::vec::Vec;
 
-    fn reference<T: Real>(samples: &[Sample<T>], shape: TrainShape, end: u64) -> Vec<Pulse<T>> {
+    /// The pulses and the index of the sample each comes from.
+    fn reference<T: Real>(
+        samples: &[Sample<T>],
+        shape: TrainShape,
+        end: u64,
+    ) -> Vec<(Pulse<T>, usize)> {
         // (onset, sample index, train number)
         let mut onsets: Vec<(u64, usize, u32)> = Vec::new();
         let mut candidate = Some(0u64);
@@ -990,12 +1001,15 @@ mod reference_tests {
                 if tb >= end {
                     return out;
                 }
-                out.push(Pulse {
-                    t: Micros(tb),
-                    pulse_width: s.pulse_width,
-                    amplitude,
-                    burst_index: b,
-                });
+                out.push((
+                    Pulse {
+                        t: Micros(tb),
+                        pulse_width: s.pulse_width,
+                        amplitude,
+                        burst_index: b,
+                    },
+                    i,
+                ));
             }
         }
         out
@@ -1071,11 +1085,15 @@ mod reference_tests {
         for case in 0..cases {
             let (samples, shape, end) = random_channel::<T>(&mut r);
             let want = reference(&samples, shape, end);
-            let got: Vec<Pulse<T>> = Channel {
+            let mut stream = Channel {
                 samples: &samples,
                 train: shape,
             }
-            .pulses(Micros(end))
+            .pulses(Micros(end));
+            let got: Vec<(Pulse<T>, usize)> = core::iter::from_fn(|| {
+                let p = stream.next()?;
+                Some((p, stream.sample()))
+            })
             .collect();
             assert_eq!(got, want, "case {case}: {samples:?} {shape:?} end {end}");
             pulses += got.len();
@@ -1086,7 +1104,7 @@ mod reference_tests {
     #[test]
     fn pulse_times_equal_the_reference_rule_f32_and_f64() {
         // 4000 random channels per float type; the pulses compare with `==` (widths and
-        // amplitudes exactly equal).
+        // amplitudes exactly equal), and so do the indices of their samples.
         let n32 = check::<f32>(0x9e37_79b9_7f4a_7c15, 4000);
         let n64 = check::<f64>(0xd1b5_4a32_d192_ed03, 4000);
         assert!(n32 > 100_000 && n64 > 100_000, "{n32} {n64}");
