@@ -487,20 +487,37 @@ impl<'a, T: Real> MuscleDriver<'a, T> {
         }
     }
 
-    /// Seconds from the last pulse to `t0` (`None`: no pulse yet).
+    /// Seconds from the last pulse to `t0` (`None`: no pulse yet); negative for a pulse
+    /// inside the step from `t0`, so that `since_t0 + local` is the time since the pulse
+    /// in the rest of the step (exactly 0 at the pulse: `local` is then the same
+    /// conversion of the same µs offset).
     #[inline]
     fn since_t0(&self, t0: Micros) -> Option<T> {
         let tp = self.last?;
         Some(match self.since0 {
             Some((t, s)) if t == t0 => s,
-            _ => T::micros_to_seconds(t0.0.saturating_sub(tp.0)),
+            _ => {
+                let (d, inside) = match t0.0.checked_sub(tp.0) {
+                    Some(d) => (d, false),
+                    None => (tp.0 - t0.0, true),
+                };
+                let s = T::micros_to_seconds(d);
+                if inside {
+                    -s
+                } else {
+                    s
+                }
+            }
         })
     }
 
-    /// Caches [`MuscleDriver::since_t0`] for the sub-intervals of a step from `t0`.
+    /// Caches [`MuscleDriver::since_t0`] for the sub-intervals of a step from `t0`, and
+    /// returns it.
     #[inline]
-    fn prepare(&mut self, t0: Micros) {
-        self.since0 = self.since_t0(t0).map(|s| (t0, s));
+    fn prepare(&mut self, t0: Micros) -> Option<T> {
+        let since = self.since_t0(t0);
+        self.since0 = since.map(|s| (t0, s));
+        since
     }
 
     #[inline]
@@ -529,9 +546,10 @@ impl<'a, T: Real> MuscleDriver<'a, T> {
     }
 
     /// The next kink of Πc more than [`KINK_SNAP_S`] after `local` and before `h` (s,
-    /// step-local).
-    fn next_kink(&self, p: &MuscleParams<T>, t0: Micros, local: T, h: T) -> Option<T> {
-        let since0 = self.since_t0(t0)?;
+    /// step-local); `since0` is [`MuscleDriver::since_t0`] at the step's start.
+    #[inline]
+    fn next_kink(p: &MuscleParams<T>, since0: Option<T>, local: T, h: T) -> Option<T> {
+        let since0 = since0?;
         let snap = T::from_f64(KINK_SNAP_S);
         for k in [p.tau_c, p.tau_c + p.tau_r] {
             let at = k - since0;
@@ -724,13 +742,13 @@ impl<'a, T: Real> KneeSimulator<'a, T> {
         (d, guarded)
     }
 
-    /// One RK4 sub-interval from step-local `a` to `b` (s).
-    fn rk4(&mut self, t0: Micros, a: T, b: T) {
+    /// One RK4 sub-interval from step-local `a` to `b` (s); `since` holds each
+    /// muscle's [`MuscleDriver::since_t0`] at the step's start.
+    fn rk4(&mut self, since: (Option<T>, Option<T>), a: T, b: T) {
         let h = b - a;
         let half = h * T::from_f64(0.5);
         let mid = a + half;
         let y = self.state;
-        let since = (self.quadriceps.since_t0(t0), self.hamstrings.since_t0(t0));
         let (k1, g1) = self.rhs(&y, since, a);
         let (k2, g2) = self.rhs(&y.axpy(half, &k1), since, mid);
         let (k3, g3) = self.rhs(&y.axpy(half, &k2), since, mid);
@@ -783,18 +801,15 @@ impl<'a, T: Real> KneeSimulator<'a, T> {
             if local >= h - tiny {
                 break;
             }
-            self.quadriceps.prepare(t0);
-            self.hamstrings.prepare(t0);
+            let since = (self.quadriceps.prepare(t0), self.hamstrings.prepare(t0));
             // The end of this sub-interval: the nearest of the step's end, the next
             // pulse inside the step, and (once per step, in a step without a pulse
             // inside) the first kink of Πc.
             let mut end = h;
             if kink_split {
                 for k in [
-                    self.quadriceps
-                        .next_kink(&self.params.quadriceps, t0, local, h),
-                    self.hamstrings
-                        .next_kink(&self.params.hamstrings, t0, local, h),
+                    MuscleDriver::next_kink(&self.params.quadriceps, since.0, local, h),
+                    MuscleDriver::next_kink(&self.params.hamstrings, since.1, local, h),
                 ]
                 .into_iter()
                 .flatten()
@@ -820,7 +835,7 @@ impl<'a, T: Real> KneeSimulator<'a, T> {
                 }
             }
             if end - local > tiny {
-                self.rk4(t0, local, end);
+                self.rk4(since, local, end);
             }
             local = end;
             if let Some(o) = at_pulse {
@@ -975,5 +990,60 @@ mod tests {
         assert!(s.iter().any(|&(n, p)| n == 2 && p == 0));
         assert!(s.iter().any(|&(n, p)| n == 2 && p >= 1));
         assert!(s.iter().all(|&(n, p)| n <= 2 || p >= 2));
+    }
+}
+
+#[cfg(test)]
+mod pulse_inside_step_tests {
+    use super::*;
+    use crate::pattern::{Channel, Sample};
+    use crate::units::{Current, Frequency, PulseWidth};
+
+    /// The quadriceps force (N) after `end_us` of a 10 Hz train whose first pulse is at
+    /// 3.3 ms, with τc = 8 ms (shorter than a 10 ms step), simulated with steps of
+    /// `step_us`.
+    fn force(step_us: u64, end_us: u64) -> f64 {
+        let s = |start: u64, pw: f64| Sample {
+            start: Micros(start),
+            pulse_width: PulseWidth::new(pw).unwrap(),
+            amplitude: Current::new(40.0).unwrap(),
+            frequency: Frequency::new(10.0).unwrap(),
+        };
+        let samples = [s(0, 0.0), s(3_300, 300.0)];
+        let ch = [Channel::new(&samples)];
+        let pattern = Pattern {
+            channels: &ch,
+            end: Micros(end_us),
+        };
+        let mut p = KneeParams::<f64>::default();
+        p.quadriceps.tau_c = 0.008;
+        let inputs = MuscleInputs {
+            quadriceps: Some(0),
+            hamstrings: None,
+        };
+        let config = SimConfig {
+            step: Micros(step_us),
+            ..SimConfig::default()
+        };
+        let mut k = KneeSimulator::new(&p, &pattern, inputs, &config).unwrap();
+        while k.step().unwrap() {}
+        k.state().quadriceps.f_c
+    }
+
+    /// Πc restarts at a pulse inside a step, not at the step's start: with the pulse
+    /// 0.3 ms into a 1 ms step and 3.3 ms into a 10 ms one, the force at 30 ms is that of
+    /// 100 µs steps, on whose grid the pulse falls, within 1e-4 relative (seen: 7.7e-10
+    /// and 6.7e-6; counting Πc from the step's start gave 5.7e-3 too little at 10 ms).
+    #[test]
+    fn chemical_control_counts_from_a_pulse_inside_a_step() {
+        let reference = force(100, 30_000);
+        assert!(reference > 1.0, "{reference}");
+        for step in [1_000, 10_000] {
+            let f = force(step, 30_000);
+            assert!(
+                ((f - reference) / reference).abs() < 1e-4,
+                "step {step} µs: {f} N, 100 µs steps: {reference} N"
+            );
+        }
     }
 }
