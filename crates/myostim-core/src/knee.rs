@@ -441,8 +441,15 @@ struct MuscleDriver<'a, T: Real> {
     end: Micros,
     pulses: Option<PulseTimes<'a, T>>,
     next: Option<Pulse<T>>,
+    /// The index of the sample `next` comes from ([`PulseTimes::sample`]).
+    next_sample: usize,
     last: Option<Micros>,
     alpha: T,
+    /// The sample whose width `alpha` was computed from: a pulse of the same sample
+    /// reuses it (one `exp` less per pulse of a train). Keyed on the sample, not on the
+    /// width's value: two samples' widths may compare equal and still differ (the host's
+    /// dual numbers compare their values only).
+    alpha_sample: Option<usize>,
     /// `(t0, seconds from the last pulse to t0)` for the current `last`, so that the
     /// eight evaluations of an RK4 sub-interval convert the µs offset once (the
     /// conversion, `Real::micros_to_seconds`); the same value as computed afresh.
@@ -466,31 +473,51 @@ impl<'a, T: Real> MuscleDriver<'a, T> {
             .pulses(end)
         });
         let next = pulses.as_mut().and_then(Iterator::next);
+        let next_sample = pulses.as_ref().map_or(0, PulseTimes::sample);
         MuscleDriver {
             channel,
             end,
             pulses,
             next,
+            next_sample,
             last: None,
             alpha: T::zero(),
+            alpha_sample: None,
             since0: None,
         }
     }
 
-    /// Seconds from the last pulse to `t0` (`None`: no pulse yet).
+    /// Seconds from the last pulse to `t0` (`None`: no pulse yet); negative for a pulse
+    /// inside the step from `t0`, so that `since_t0 + local` is the time since the pulse
+    /// in the rest of the step (exactly 0 at the pulse: `local` is then the same
+    /// conversion of the same µs offset).
     #[inline]
     fn since_t0(&self, t0: Micros) -> Option<T> {
         let tp = self.last?;
         Some(match self.since0 {
             Some((t, s)) if t == t0 => s,
-            _ => T::micros_to_seconds(t0.0.saturating_sub(tp.0)),
+            _ => {
+                let (d, inside) = match t0.0.checked_sub(tp.0) {
+                    Some(d) => (d, false),
+                    None => (tp.0 - t0.0, true),
+                };
+                let s = T::micros_to_seconds(d);
+                if inside {
+                    -s
+                } else {
+                    s
+                }
+            }
         })
     }
 
-    /// Caches [`MuscleDriver::since_t0`] for the sub-intervals of a step from `t0`.
+    /// Caches [`MuscleDriver::since_t0`] for the sub-intervals of a step from `t0`, and
+    /// returns it.
     #[inline]
-    fn prepare(&mut self, t0: Micros) {
-        self.since0 = self.since_t0(t0).map(|s| (t0, s));
+    fn prepare(&mut self, t0: Micros) -> Option<T> {
+        let since = self.since_t0(t0);
+        self.since0 = since.map(|s| (t0, s));
+        since
     }
 
     #[inline]
@@ -519,9 +546,10 @@ impl<'a, T: Real> MuscleDriver<'a, T> {
     }
 
     /// The next kink of Πc more than [`KINK_SNAP_S`] after `local` and before `h` (s,
-    /// step-local).
-    fn next_kink(&self, p: &MuscleParams<T>, t0: Micros, local: T, h: T) -> Option<T> {
-        let since0 = self.since_t0(t0)?;
+    /// step-local); `since0` is [`MuscleDriver::since_t0`] at the step's start.
+    #[inline]
+    fn next_kink(p: &MuscleParams<T>, since0: Option<T>, local: T, h: T) -> Option<T> {
+        let since0 = since0?;
         let snap = T::from_f64(KINK_SNAP_S);
         for k in [p.tau_c, p.tau_c + p.tau_r] {
             let at = k - since0;
@@ -553,8 +581,12 @@ impl<'a, T: Real> MuscleDriver<'a, T> {
         if let Some(pulse) = self.next {
             self.last = Some(pulse.t);
             self.since0 = None;
-            self.alpha = p.recruitment(pulse.pulse_width);
+            if self.alpha_sample != Some(self.next_sample) {
+                self.alpha = p.recruitment(pulse.pulse_width);
+                self.alpha_sample = Some(self.next_sample);
+            }
             self.next = self.pulses.as_mut().and_then(Iterator::next);
+            self.next_sample = self.pulses.as_ref().map_or(0, PulseTimes::sample);
         }
     }
 }
@@ -657,12 +689,19 @@ impl<'a, T: Real> KneeSimulator<'a, T> {
         self.stats
     }
 
-    /// The time derivative of the state at step-local time `local` (s after `t0`).
-    /// `since` holds each muscle's [`MuscleDriver::since_t0`] at the step's start.
+    /// The time derivative of the state at step-local time `local` (s after `t0`), and
+    /// how many of the two muscles' strain-rate denominators were floored (counted into
+    /// [`SimStats`] once per RK4 sub-interval). `since` holds each muscle's
+    /// [`MuscleDriver::since_t0`] at the step's start.
     // Always inlined into `rk4`: the stages' states stay in FPU registers instead of
     // being returned through memory (about 250 instructions per RK4 on the MCU).
     #[inline(always)]
-    fn rhs(&mut self, s: &KneeState<T>, since: (Option<T>, Option<T>), local: T) -> KneeState<T> {
+    fn rhs(
+        &self,
+        s: &KneeState<T>,
+        since: (Option<T>, Option<T>),
+        local: T,
+    ) -> (KneeState<T>, u32) {
         let p = &self.params;
         let theta_dot = s.theta_dot;
         let dq = self.quadriceps.drive_from(&p.quadriceps, since.0, local);
@@ -680,13 +719,13 @@ impl<'a, T: Real> KneeSimulator<'a, T> {
             dh,
             -p.hamstrings.moment_arm * theta_dot,
         );
-        self.stats.denominator_guards += u64::from(q.guarded) + u64::from(h.guarded);
+        let guarded = u32::from(q.guarded) + u32::from(h.guarded);
         let tq = s.quadriceps.f_c.max(T::zero()) * p.quadriceps.moment_arm;
         let th = s.hamstrings.f_c.max(T::zero()) * p.hamstrings.moment_arm;
         let j = &p.joint;
         let theta_r = j.rest_angle - s.theta;
         let acc = (th - tq - j.damping * theta_dot + j.static_torque * theta_r.sin()) / j.inertia;
-        KneeState {
+        let d = KneeState {
             theta: theta_dot,
             theta_dot: acc,
             quadriceps: MuscleState {
@@ -699,20 +738,22 @@ impl<'a, T: Real> KneeSimulator<'a, T> {
                 f_c: h.f_c,
                 eps_c: h.eps_c,
             },
-        }
+        };
+        (d, guarded)
     }
 
-    /// One RK4 sub-interval from step-local `a` to `b` (s).
-    fn rk4(&mut self, t0: Micros, a: T, b: T) {
+    /// One RK4 sub-interval from step-local `a` to `b` (s); `since` holds each
+    /// muscle's [`MuscleDriver::since_t0`] at the step's start.
+    fn rk4(&mut self, since: (Option<T>, Option<T>), a: T, b: T) {
         let h = b - a;
         let half = h * T::from_f64(0.5);
         let mid = a + half;
         let y = self.state;
-        let since = (self.quadriceps.since_t0(t0), self.hamstrings.since_t0(t0));
-        let k1 = self.rhs(&y, since, a);
-        let k2 = self.rhs(&y.axpy(half, &k1), since, mid);
-        let k3 = self.rhs(&y.axpy(half, &k2), since, mid);
-        let k4 = self.rhs(&y.axpy(h, &k3), since, b);
+        let (k1, g1) = self.rhs(&y, since, a);
+        let (k2, g2) = self.rhs(&y.axpy(half, &k1), since, mid);
+        let (k3, g3) = self.rhs(&y.axpy(half, &k2), since, mid);
+        let (k4, g4) = self.rhs(&y.axpy(h, &k3), since, b);
+        self.stats.denominator_guards += u64::from(g1 + g2 + g3 + g4);
         let sixth = h / T::from_f64(6.0);
         let two = T::from_f64(2.0);
         let sum = k1.axpy(two, &k2).axpy(two, &k3).axpy(T::one(), &k4);
@@ -760,18 +801,15 @@ impl<'a, T: Real> KneeSimulator<'a, T> {
             if local >= h - tiny {
                 break;
             }
-            self.quadriceps.prepare(t0);
-            self.hamstrings.prepare(t0);
+            let since = (self.quadriceps.prepare(t0), self.hamstrings.prepare(t0));
             // The end of this sub-interval: the nearest of the step's end, the next
             // pulse inside the step, and (once per step, in a step without a pulse
             // inside) the first kink of Πc.
             let mut end = h;
             if kink_split {
                 for k in [
-                    self.quadriceps
-                        .next_kink(&self.params.quadriceps, t0, local, h),
-                    self.hamstrings
-                        .next_kink(&self.params.hamstrings, t0, local, h),
+                    MuscleDriver::next_kink(&self.params.quadriceps, since.0, local, h),
+                    MuscleDriver::next_kink(&self.params.hamstrings, since.1, local, h),
                 ]
                 .into_iter()
                 .flatten()
@@ -797,7 +835,7 @@ impl<'a, T: Real> KneeSimulator<'a, T> {
                 }
             }
             if end - local > tiny {
-                self.rk4(t0, local, end);
+                self.rk4(since, local, end);
             }
             local = end;
             if let Some(o) = at_pulse {
@@ -952,5 +990,60 @@ mod tests {
         assert!(s.iter().any(|&(n, p)| n == 2 && p == 0));
         assert!(s.iter().any(|&(n, p)| n == 2 && p >= 1));
         assert!(s.iter().all(|&(n, p)| n <= 2 || p >= 2));
+    }
+}
+
+#[cfg(test)]
+mod pulse_inside_step_tests {
+    use super::*;
+    use crate::pattern::{Channel, Sample};
+    use crate::units::{Current, Frequency, PulseWidth};
+
+    /// The quadriceps force (N) after `end_us` of a 10 Hz train whose first pulse is at
+    /// 3.3 ms, with τc = 8 ms (shorter than a 10 ms step), simulated with steps of
+    /// `step_us`.
+    fn force(step_us: u64, end_us: u64) -> f64 {
+        let s = |start: u64, pw: f64| Sample {
+            start: Micros(start),
+            pulse_width: PulseWidth::new(pw).unwrap(),
+            amplitude: Current::new(40.0).unwrap(),
+            frequency: Frequency::new(10.0).unwrap(),
+        };
+        let samples = [s(0, 0.0), s(3_300, 300.0)];
+        let ch = [Channel::new(&samples)];
+        let pattern = Pattern {
+            channels: &ch,
+            end: Micros(end_us),
+        };
+        let mut p = KneeParams::<f64>::default();
+        p.quadriceps.tau_c = 0.008;
+        let inputs = MuscleInputs {
+            quadriceps: Some(0),
+            hamstrings: None,
+        };
+        let config = SimConfig {
+            step: Micros(step_us),
+            ..SimConfig::default()
+        };
+        let mut k = KneeSimulator::new(&p, &pattern, inputs, &config).unwrap();
+        while k.step().unwrap() {}
+        k.state().quadriceps.f_c
+    }
+
+    /// Πc restarts at a pulse inside a step, not at the step's start: with the pulse
+    /// 0.3 ms into a 1 ms step and 3.3 ms into a 10 ms one, the force at 30 ms is that of
+    /// 100 µs steps, on whose grid the pulse falls, within 1e-4 relative (seen: 7.7e-10
+    /// and 6.7e-6; counting Πc from the step's start gave 5.7e-3 too little at 10 ms).
+    #[test]
+    fn chemical_control_counts_from_a_pulse_inside_a_step() {
+        let reference = force(100, 30_000);
+        assert!(reference > 1.0, "{reference}");
+        for step in [1_000, 10_000] {
+            let f = force(step, 30_000);
+            assert!(
+                ((f - reference) / reference).abs() < 1e-4,
+                "step {step} µs: {f} N, 100 µs steps: {reference} N"
+            );
+        }
     }
 }
