@@ -122,20 +122,20 @@ impl Real for f32 {
     fn exp(self) -> Self {
         libm::expf(self)
     }
-    /// In f32 arithmetic (`sin_cos_f32`); `libm::sinf` (which computes in f64) only
+    /// In f32 arithmetic (`sin_or_cos_f32`); `libm::sinf` (which computes in f64) only
     /// beyond |x| = 8192 rad.
     #[inline]
     fn sin(self) -> Self {
-        match sin_cos_f32(self) {
-            Some((s, _)) => s,
+        match sin_or_cos_f32(self, false) {
+            Some(s) => s,
             None => sinf_beyond(self),
         }
     }
     /// As [`Real::sin`].
     #[inline]
     fn cos(self) -> Self {
-        match sin_cos_f32(self) {
-            Some((_, c)) => c,
+        match sin_or_cos_f32(self, true) {
+            Some(c) => c,
             None => libm::cosf(self),
         }
     }
@@ -404,12 +404,14 @@ fn period_us_f32_exact(f: f32) -> Option<u64> {
     Some((x / u64::from(y)).max(1))
 }
 
-/// Sine and cosine of `x` (rad) in `f32` arithmetic only, for |x| ≤ 8192 (Cody–Waite
-/// reduction by π/2 in three parts, then the Cephes minimax polynomials on [−π/4, π/4]);
-/// `None` beyond (or for NaN, ±∞), where the caller falls back to `libm`. Error within
-/// 2 ulp plus 2^-27 absolute of the correctly rounded value over the range (test below).
+/// Sine (`cosine == false`) or cosine of `x` (rad) in `f32` arithmetic only, for
+/// |x| ≤ 8192 (Cody–Waite reduction by π/2 in three parts, then the Cephes minimax
+/// polynomial on [−π/4, π/4] that the quadrant asks for: only one of the two is
+/// evaluated); `None` beyond (or for NaN, ±∞), where the caller falls back to `libm`.
+/// Error within 2 ulp plus 2^-27 absolute of the correctly rounded value over the range
+/// (test below).
 #[inline]
-fn sin_cos_f32(x: f32) -> Option<(f32, f32)> {
+fn sin_or_cos_f32(x: f32, cosine: bool) -> Option<f32> {
     if x.is_nan() || x.abs() > 8192.0 {
         return None;
     }
@@ -423,14 +425,14 @@ fn sin_cos_f32(x: f32) -> Option<(f32, f32)> {
     let k = (x * FRAC_2_PI + MAGIC) - MAGIC;
     let r = ((x - k * P1) - k * P2) - k * P3;
     let z = r * r;
-    let s = r + r * z * (-1.666_665_5e-1 + z * (8.332_161e-3 + z * -1.951_529_6e-4));
-    let c = 1.0 - 0.5 * z + z * z * (4.166_664_6e-2 + z * (-1.388_731_6e-3 + z * 2.443_315_7e-5));
-    Some(match (k as i32) & 3 {
-        0 => (s, c),
-        1 => (c, -s),
-        2 => (-s, -c),
-        _ => (-c, s),
-    })
+    // cos x = sin(x + π/2): the cosine is the sine one quadrant on.
+    let q = (k as i32).wrapping_add(i32::from(cosine));
+    let v = if q & 1 == 0 {
+        r + r * z * (-1.666_665_5e-1 + z * (8.332_161e-3 + z * -1.951_529_6e-4))
+    } else {
+        1.0 - 0.5 * z + z * z * (4.166_664_6e-2 + z * (-1.388_731_6e-3 + z * 2.443_315_7e-5))
+    };
+    Some(if q & 2 == 0 { v } else { -v })
 }
 
 #[cfg(test)]
