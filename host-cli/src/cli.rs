@@ -57,8 +57,8 @@ pub enum Command {
     /// Recordings (MCAP files written by --record): summarise one.
     #[command(subcommand)]
     Record(RecordCommand),
-    /// Draw a trajectory, a pattern, a supervised pulse list or an OpenSim .sto/.mot
-    /// table as a PNG or SVG picture.
+    /// Draw a trajectory, a pattern, a supervised pulse list, an OpenSim .sto/.mot
+    /// table, synthesis reports or a co-actuation result as a PNG or SVG picture.
     #[command(after_help = EXIT_CODES)]
     Plot(PlotArgs),
     /// Synthesise an optimal stimulation pattern (paper 1's strategies).
@@ -93,17 +93,43 @@ pub enum RecordCommand {
 pub struct PlotArgs {
     /// What to draw: a trajectory (CSV or JSON from `simulate`; a
     /// `reference_knee_flexion_deg` column is drawn dashed), a pattern (JSON), a pulse
-    /// list (CSV from `pattern supervise`) or an OpenSim .sto/.mot; told from the content.
-    pub input: PathBuf,
+    /// list (CSV from `pattern supervise`), an OpenSim .sto/.mot, a synthesis report
+    /// (JSON from `synthesize --report`; several reports are drawn side by side) or a
+    /// co-actuation output directory (`coactuate --out`, one cycle or --fatigue); told
+    /// from the content unless --kind says.
+    #[arg(required = true, value_name = "INPUT")]
+    pub inputs: Vec<PathBuf>,
     /// The picture: FILE.png or FILE.svg (written atomically).
     #[arg(long)]
     pub out: PathBuf,
+    /// What the input is (default: told from the content).
+    #[arg(long, value_enum)]
+    pub kind: Option<PlotKindArg>,
     /// The title; default: the input's file name.
     #[arg(long)]
     pub title: Option<String>,
     /// Print what was drawn as JSON.
     #[arg(long)]
     pub json: bool,
+}
+
+/// The kinds of input `myostim plot` draws.
+#[derive(Debug, Clone, Copy, ValueEnum, PartialEq, Eq)]
+pub enum PlotKindArg {
+    /// A trajectory (CSV or JSON columns from `simulate`).
+    Trajectory,
+    /// A stimulation pattern (JSON).
+    Pattern,
+    /// A supervised pulse list (CSV from `pattern supervise --out`).
+    Pulses,
+    /// An OpenSim .sto/.mot table.
+    Opensim,
+    /// A synthesis report (JSON from `synthesize --report`).
+    Synthesis,
+    /// A co-actuation output directory of one cycle.
+    Coactuation,
+    /// A co-actuation output directory of a fatigue run (--fatigue).
+    CoactuationFatigue,
 }
 
 /// The synthesis strategies (paper 1 §2.2.2, §2.3.1).

@@ -1,16 +1,25 @@
 //! Pictures of myostim's results, in pure Rust (plotters): PNG or SVG, chosen by the
 //! output file's extension, written atomically.
 //!
-//! The API is small: a [`Figure`] is a title, an x axis and stacked [`Panel`]s sharing
-//! it, each with [`Series`] (solid, dashed, step or point styles); [`Figure::save`]
-//! draws it. The inputs the CLI knows ([`PlotInput`]) each have a ready figure:
+//! The API is small: a [`Figure`] is a title, an x axis and [`Panel`]s in a grid (one
+//! column: stacked), panels with the same x label sharing its range; a panel holds
+//! [`Series`] (solid, dashed, step or point styles; a non-finite value breaks the line),
+//! grouped [`Bars`] or a table of text; [`Figure::save`] draws it. The inputs the CLI knows ([`PlotInput`]) each have a ready figure:
 //!
 //! * a trajectory (CSV or JSON from `simulate`): knee flexion (with its reference when
 //!   a `reference_knee_flexion_deg` column is present), muscle forces, recruitment;
 //! * a pattern (JSON): pulse width and amplitude per muscle over time;
 //! * a supervised pulse list (CSV from `pattern supervise`): each pulse's phase width and
 //!   amplitude per channel;
-//! * an OpenSim `.sto`/`.mot` table: every column over time.
+//! * an OpenSim `.sto`/`.mot` table: every column over time;
+//! * a synthesis report (JSON from `synthesize --report`, with its `series`): the
+//!   criteria, the knee angle against its reference, R_co(t), the muscles' torques and
+//!   pulse widths (paper 1 Figs. 3 and 5); several reports side by side (Fig. 5);
+//! * a co-actuation output directory (`coactuate --out`): each joint's moment shared
+//!   between muscles and orthosis, each muscle's activation and FES profile over the
+//!   gait cycle (paper 3 Figs. 3–5); of a fatigue run, the orthosis share and the mean
+//!   activation and ψ per cycle, first and last cycles' torques, and each muscle's FES
+//!   profile at four moments of the run (Figs. 6–7).
 //!
 //! Text in PNG files is drawn with DejaVu Sans, embedded in the library (its licence is
 //! in `assets/fonts/`), so no system font is needed; SVG files carry text as `<text>`
@@ -19,8 +28,16 @@
 use std::path::Path;
 use std::sync::Once;
 
+use plotters::chart::SeriesAnno;
 use plotters::coord::Shift;
 use plotters::prelude::*;
+
+mod results;
+
+pub use results::{
+    coact_cycle_figure, coact_fatigue_figure, synthesis_comparison_figure, synthesis_figure,
+    CoactCycle, CoactFatigue, SynthesisReport,
+};
 
 use crate::opensim::StoTable;
 use crate::pattern::StimPattern;
@@ -65,6 +82,9 @@ pub struct Series {
     pub y: Vec<f64>,
     /// How it is drawn.
     pub style: Style,
+    /// The label whose colour it takes (`None`: its own), so that e.g. the first and
+    /// the last cycle of the same quantity share a colour and differ in style.
+    pub colour_of: Option<String>,
 }
 
 impl Series {
@@ -75,29 +95,127 @@ impl Series {
             x,
             y,
             style,
+            colour_of: None,
         }
+    }
+
+    /// With the colour of the series labelled `label`.
+    pub fn coloured_as(mut self, label: impl Into<String>) -> Self {
+        self.colour_of = Some(label.into());
+        self
+    }
+
+    fn colour_label(&self) -> &str {
+        self.colour_of.as_deref().unwrap_or(&self.label)
     }
 }
 
-/// One panel: a y axis and its series.
-#[derive(Debug, Clone, PartialEq)]
+/// Grouped bars: one group of bars per category, one bar per named set of values.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Bars {
+    /// The categories along the x axis (`E_art (normalised)`).
+    pub categories: Vec<String>,
+    /// The sets (legend text, one value per category, in the panel's y unit); each
+    /// bar is labelled with its value.
+    pub groups: Vec<(String, Vec<f64>)>,
+}
+
+/// One panel: a y axis and its series, or grouped bars, or a table of text.
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct Panel {
+    /// The panel's own title, above it (e.g. a muscle's name); empty: none.
+    pub title: String,
+    /// The x axis' label, with its unit; `None`: the figure's.
+    pub x_label: Option<String>,
     /// The y axis' label, with its unit (`knee flexion (deg)`).
     pub y_label: String,
     /// The series, drawn in order (colours from a fixed palette, one per label across
     /// the figure).
     pub series: Vec<Series>,
+    /// Grouped bars instead of series.
+    pub bars: Option<Bars>,
+    /// A table of text instead of a chart: rows of cells, the first row the header.
+    pub table: Vec<Vec<String>>,
+    /// Start a new row of the figure's grid with this panel.
+    pub new_row: bool,
+    /// How many grid cells it spans (0 or 1: one).
+    pub span: usize,
+    /// Draw no legend (e.g. the second and later of panels that share one).
+    pub no_legend: bool,
+    /// Draw only the series' legend (their colours and styles with their labels), no
+    /// axes: a key for the panels beside it.
+    pub legend_only: bool,
+    /// Values the y axis must show (e.g. 0 and 1 for a rate in 0–1), whatever the data.
+    pub y_include: Vec<f64>,
 }
 
-/// A figure: panels stacked over a shared x axis.
+impl Panel {
+    /// A chart of `series` with `y_label`.
+    pub fn lines(y_label: impl Into<String>, series: Vec<Series>) -> Self {
+        Panel {
+            y_label: y_label.into(),
+            series,
+            ..Default::default()
+        }
+    }
+
+    /// A table (first row the header).
+    pub fn table(title: impl Into<String>, rows: Vec<Vec<String>>) -> Self {
+        Panel {
+            title: title.into(),
+            table: rows,
+            ..Default::default()
+        }
+    }
+
+    /// With a y axis that shows at least `values`.
+    pub fn including(mut self, values: &[f64]) -> Self {
+        self.y_include = values.to_vec();
+        self
+    }
+
+    /// With a title above it.
+    pub fn titled(mut self, title: impl Into<String>) -> Self {
+        self.title = title.into();
+        self
+    }
+
+    /// A key: the legend of `series` alone, for the panels beside it.
+    pub fn key(title: impl Into<String>, series: Vec<Series>) -> Self {
+        Panel {
+            title: title.into(),
+            series,
+            legend_only: true,
+            ..Default::default()
+        }
+    }
+
+    fn has_content(&self) -> bool {
+        !self.series.is_empty() || self.bars.is_some() || !self.table.is_empty()
+    }
+
+    fn height(&self) -> u32 {
+        if self.table.is_empty() {
+            260
+        } else {
+            let title = if self.title.is_empty() { 0 } else { 30 };
+            30 + title + 26 * self.table.len() as u32
+        }
+    }
+}
+
+/// A figure: panels in a grid (one column unless `columns` says more), sharing an x
+/// axis per x label.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Figure {
     /// The title.
     pub title: String,
     /// The x axis' label, with its unit (`time (s)`).
     pub x_label: String,
-    /// The panels, top to bottom.
+    /// The panels, row by row.
     pub panels: Vec<Panel>,
+    /// Grid columns (0 or 1: panels stacked).
+    pub columns: usize,
 }
 
 fn draw_error(path: &Path, e: impl std::fmt::Display) -> Error {
@@ -135,14 +253,100 @@ fn padded((lo, hi): (f64, f64)) -> (f64, f64) {
     }
 }
 
+/// A number as a short text: 4 significant digits, no exponent for usual sizes.
+pub fn short(x: f64) -> String {
+    if !x.is_finite() {
+        return "–".into();
+    }
+    let a = x.abs();
+    if a == 0.0 {
+        "0".into()
+    } else if !(1e-3..1e5).contains(&a) {
+        format!("{x:.3e}")
+    } else {
+        let digits = (3 - a.log10().floor() as i32).clamp(0, 6) as usize;
+        format!("{x:.digits$}")
+    }
+}
+
+/// An axis tick: whole numbers without decimals, others with as few as tell them apart
+/// (ticks are round numbers).
+fn tick(x: f64) -> String {
+    if x == x.round() && x.abs() < 1e9 {
+        format!("{x:.0}")
+    } else {
+        let t = format!("{x:.4}");
+        t.trim_end_matches('0').to_string()
+    }
+}
+
+/// The grid: rows of (panel index, first cell, cells spanned).
+fn layout(panels: &[Panel], columns: usize) -> Vec<Vec<(usize, usize, usize)>> {
+    let columns = columns.max(1);
+    let mut rows: Vec<Vec<(usize, usize, usize)>> = Vec::new();
+    let mut used = columns;
+    for (i, p) in panels.iter().enumerate() {
+        let span = p.span.clamp(1, columns);
+        if p.new_row || used + span > columns {
+            rows.push(Vec::new());
+            used = 0;
+        }
+        if let Some(r) = rows.last_mut() {
+            r.push((i, used, span));
+        }
+        used += span;
+    }
+    rows
+}
+
+type DrawResult<DB> = std::result::Result<
+    (),
+    plotters::drawing::DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>,
+>;
+
 impl Figure {
-    /// Pixel size: 1000 wide, 260 per panel plus the title.
+    /// A figure of stacked panels.
+    pub fn stacked(
+        title: impl Into<String>,
+        x_label: impl Into<String>,
+        panels: Vec<Panel>,
+    ) -> Self {
+        Figure {
+            title: title.into(),
+            x_label: x_label.into(),
+            panels,
+            columns: 1,
+        }
+    }
+
+    fn rows(&self) -> Vec<Vec<(usize, usize, usize)>> {
+        layout(&self.panels, self.columns)
+    }
+
+    /// Pixel size: 1000 wide for one column (330 per column for more), 260 per row of
+    /// charts (less for a row of tables) plus the title.
     pub fn size(&self) -> (u32, u32) {
-        (1000, 60 + 260 * self.panels.len().max(1) as u32)
+        let cols = self.columns.max(1) as u32;
+        let w = if cols == 1 {
+            1000
+        } else {
+            (330 * cols).max(1200)
+        };
+        let h: u32 = self
+            .rows()
+            .iter()
+            .map(|r| {
+                r.iter()
+                    .map(|&(i, _, _)| self.panels[i].height())
+                    .max()
+                    .unwrap_or(0)
+            })
+            .sum();
+        (w, 60 + h.max(260))
     }
 
     fn check(&self, path: &Path) -> Result<()> {
-        if self.panels.is_empty() || self.panels.iter().all(|p| p.series.is_empty()) {
+        if self.panels.iter().all(|p| !p.has_content()) {
             return Err(draw_error(path, "nothing to draw: no series"));
         }
         for p in &self.panels {
@@ -159,120 +363,108 @@ impl Figure {
                     ));
                 }
             }
+            if let Some(b) = &p.bars {
+                for (g, v) in &b.groups {
+                    if v.len() != b.categories.len() {
+                        return Err(draw_error(
+                            path,
+                            format!(
+                                "bars '{g}': {} values, {} categories",
+                                v.len(),
+                                b.categories.len()
+                            ),
+                        ));
+                    }
+                }
+            }
         }
         Ok(())
+    }
+
+    fn x_label_of<'a>(&'a self, p: &'a Panel) -> &'a str {
+        p.x_label.as_deref().unwrap_or(&self.x_label)
+    }
+
+    /// The x range of the charts with x label `label`: shared, so that stacked panels
+    /// line up; time axes start at 0 rather than in the padding before it.
+    fn x_range(&self, label: &str) -> (f64, f64) {
+        let xs = || {
+            self.panels
+                .iter()
+                .filter(|p| p.bars.is_none() && !p.legend_only && self.x_label_of(p) == label)
+                .flat_map(|p| p.series.iter().flat_map(|s| s.x.iter().copied()))
+        };
+        let raw = range(xs()).unwrap_or((0.0, 1.0));
+        let (lo, hi) = padded(raw);
+        (if raw.0 >= 0.0 { lo.max(0.0) } else { lo }, hi)
     }
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, path: &Path) -> Result<()> {
         let e = |x: plotters::drawing::DrawingAreaErrorKind<DB::ErrorType>| draw_error(path, x);
         root.fill(&WHITE).map_err(e)?;
-        let (top, body) = root.split_vertically(50);
+        let (top, mut body) = root.split_vertically(50);
         top.titled(&self.title, (FAMILY, 24).into_font())
             .map_err(e)?;
-        let x_range = padded(
-            range(
-                self.panels
-                    .iter()
-                    .flat_map(|p| p.series.iter().flat_map(|s| s.x.iter().copied())),
-            )
-            .unwrap_or((0.0, 1.0)),
-        );
-        let x_range = (x_range.0.max(self.min_x()), x_range.1);
-        let areas = body.split_evenly((self.panels.len(), 1));
         // One colour per label across the panels, so a muscle keeps its colour.
         let mut labels: Vec<&str> = Vec::new();
-        for s in self.panels.iter().flat_map(|p| &p.series) {
-            if !labels.contains(&s.label.as_str()) {
-                labels.push(&s.label);
+        for p in &self.panels {
+            let names = p.series.iter().map(|s| s.colour_label()).chain(
+                p.bars
+                    .iter()
+                    .flat_map(|b| b.groups.iter().map(|g| g.0.as_str())),
+            );
+            for l in names {
+                if !labels.contains(&l) {
+                    labels.push(l);
+                }
             }
         }
-        for (area, panel) in areas.iter().zip(&self.panels) {
-            let (lo, hi) = padded(
-                range(panel.series.iter().flat_map(|s| s.y.iter().copied())).unwrap_or((0.0, 1.0)),
-            );
-            // Room above the data for the legend.
-            let rows = panel.series.len() as f64;
-            let y_range = (lo, hi + (hi - lo) * (0.15 + 0.12 * rows));
-            let mut chart = ChartBuilder::on(area)
-                .margin_left(10)
-                .margin_right(25)
-                .margin_top(8)
-                .x_label_area_size(45)
-                .y_label_area_size(75)
-                .build_cartesian_2d(x_range.0..x_range.1, y_range.0..y_range.1)
-                .map_err(e)?;
-            chart
-                .configure_mesh()
-                .light_line_style(WHITE.mix(0.0))
-                .bold_line_style(BLACK.mix(0.12))
-                .x_desc(&self.x_label)
-                .y_desc(&panel.y_label)
-                .label_style((FAMILY, 15))
-                .axis_desc_style((FAMILY, 17))
-                .draw()
-                .map_err(e)?;
-            for s in &panel.series {
-                let k = labels.iter().position(|l| *l == s.label).unwrap_or(0);
-                let c = PALETTE[k % PALETTE.len()];
-                let pts: Vec<(f64, f64)> =
-                    s.x.iter()
-                        .zip(&s.y)
-                        .filter(|(x, y)| x.is_finite() && y.is_finite())
-                        .map(|(x, y)| (*x, *y))
-                        .collect();
-                let stroke = c.stroke_width(2);
-                let anno = match s.style {
-                    Style::Line => chart.draw_series(LineSeries::new(pts, stroke)).map_err(e)?,
-                    Style::Dashed => chart
-                        .draw_series(DashedLineSeries::new(pts, 8, 6, stroke))
-                        .map_err(e)?,
-                    Style::Step => {
-                        let mut stepped = Vec::with_capacity(2 * pts.len());
-                        for w in pts.windows(2) {
-                            stepped.push(w[0]);
-                            stepped.push((w[1].0, w[0].1));
-                        }
-                        if let Some(l) = pts.last() {
-                            stepped.push(*l);
-                        }
-                        chart
-                            .draw_series(LineSeries::new(stepped, stroke))
-                            .map_err(e)?
-                    }
-                    Style::Points => chart
-                        .draw_series(pts.into_iter().map(|p| Circle::new(p, 3, c.filled())))
-                        .map_err(e)?,
+        let colour = |label: &str| {
+            let k = labels.iter().position(|l| *l == label).unwrap_or(0);
+            PALETTE[k % PALETTE.len()]
+        };
+        let columns = self.columns.max(1) as u32;
+        let (width, _) = self.size();
+        let cell = width / columns;
+        for row in self.rows() {
+            let h = row
+                .iter()
+                .map(|&(i, _, _)| self.panels[i].height())
+                .max()
+                .unwrap_or(0);
+            let (this, rest) = body.split_vertically(h);
+            body = rest;
+            for (i, first, span) in row {
+                let x0 = first as u32 * cell;
+                let x1 = if first + span >= columns as usize {
+                    width
+                } else {
+                    x0 + span as u32 * cell
                 };
-                anno.label(s.label.clone()).legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 22, y)], c.stroke_width(3))
-                });
+                let area = this.clone().shrink((x0, 0), (x1 - x0, h));
+                let p = &self.panels[i];
+                let area = if p.title.is_empty() {
+                    area
+                } else {
+                    // Some room between the panel above's x label and this title.
+                    area.margin(10, 0, 0, 0)
+                        .titled(&p.title, (FAMILY, 18).into_font())
+                        .map_err(e)?
+                };
+                if p.legend_only {
+                    draw_key(&area, &p.series, &colour).map_err(e)?;
+                } else if !p.table.is_empty() {
+                    draw_table(&area, &p.table).map_err(e)?;
+                } else if let Some(b) = &p.bars {
+                    draw_bars(&area, p, b, &colour).map_err(e)?;
+                } else if !p.series.is_empty() {
+                    let label = self.x_label_of(p);
+                    draw_lines(&area, p, label, self.x_range(label), &colour).map_err(e)?;
+                }
             }
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperRight)
-                .label_font((FAMILY, 15))
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK.mix(0.4))
-                .draw()
-                .map_err(e)?;
         }
         root.present().map_err(e)?;
         Ok(())
-    }
-
-    fn min_x(&self) -> f64 {
-        // Time axes start at 0 rather than in the padding before it.
-        let lo = range(
-            self.panels
-                .iter()
-                .flat_map(|p| p.series.iter().flat_map(|s| s.x.iter().copied())),
-        )
-        .map_or(0.0, |r| r.0);
-        if lo >= 0.0 {
-            0.0
-        } else {
-            f64::NEG_INFINITY
-        }
     }
 
     /// The figure as SVG text.
@@ -328,6 +520,346 @@ impl Figure {
         };
         crate::io::write_atomic(path, |w| w.write_all(&bytes))
     }
+}
+
+/// The pieces of a line between non-finite values (a gap, e.g. an unsolved frame,
+/// breaks the line rather than being bridged).
+fn segments(s: &Series) -> Vec<Vec<(f64, f64)>> {
+    let mut out = vec![Vec::new()];
+    for (x, y) in s.x.iter().zip(&s.y) {
+        if x.is_finite() && y.is_finite() {
+            if let Some(last) = out.last_mut() {
+                last.push((*x, *y));
+            }
+        } else if out.last().is_some_and(|l| !l.is_empty()) {
+            out.push(Vec::new());
+        }
+    }
+    out.retain(|l| !l.is_empty());
+    out
+}
+
+fn draw_lines<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    panel: &Panel,
+    x_label: &str,
+    x_range: (f64, f64),
+    colour: &dyn Fn(&str) -> RGBColor,
+) -> DrawResult<DB> {
+    let data = panel
+        .series
+        .iter()
+        .flat_map(|s| s.y.iter().copied())
+        .chain(panel.y_include.iter().copied());
+    let (lo, hi) = padded(range(data).unwrap_or((0.0, 1.0)));
+    // Room above the data for the legend: its rows (about 22 px each) out of the plot's
+    // height, so that the legend box does not cover the data.
+    let rows = if panel.no_legend {
+        0
+    } else {
+        panel.series.len() as u32
+    };
+    let plot_px = f64::from(area.dim_in_pixel().1.saturating_sub(60).max(60));
+    let legend_px = if rows > 0 {
+        f64::from(22 * rows + 16)
+    } else {
+        0.0
+    };
+    // A corner where the legend box covers no point needs no room; else the upper right
+    // corner, above the data.
+    let chars = panel
+        .series
+        .iter()
+        .map(|s| s.label.chars().count())
+        .max()
+        .unwrap_or(0) as f64;
+    let plot_w = f64::from(area.dim_in_pixel().0.saturating_sub(110).max(60));
+    let box_w = (chars * 8.5 + 50.0) / plot_w;
+    let box_h = legend_px / plot_px;
+    let corner = if rows == 0 {
+        Some(SeriesLabelPosition::UpperRight)
+    } else {
+        free_corner(panel, x_range, (lo, hi), (box_w, box_h))
+    };
+    let room = match corner {
+        Some(_) => 0.0,
+        None => legend_px / (plot_px - legend_px).max(0.3 * plot_px),
+    };
+    let corner = corner.unwrap_or(SeriesLabelPosition::UpperRight);
+    let y_range = (lo, hi + (hi - lo) * room);
+    let mut chart = ChartBuilder::on(area)
+        .margin_left(10)
+        .margin_right(25)
+        .margin_top(8)
+        .x_label_area_size(45)
+        .y_label_area_size(75)
+        .build_cartesian_2d(x_range.0..x_range.1, y_range.0..y_range.1)?;
+    chart
+        .configure_mesh()
+        .light_line_style(WHITE.mix(0.0))
+        .bold_line_style(BLACK.mix(0.12))
+        .x_labels(if area.dim_in_pixel().0 < 500 { 5 } else { 10 })
+        .y_labels(6)
+        .x_label_formatter(&|x| tick(*x))
+        .y_label_formatter(&|y| tick(*y))
+        .x_desc(x_label)
+        .y_desc(&panel.y_label)
+        .label_style((FAMILY, 15))
+        .axis_desc_style((FAMILY, 17))
+        .draw()?;
+    for s in &panel.series {
+        let c = colour(s.colour_label());
+        let stroke = c.stroke_width(2);
+        let mut first = true;
+        let mut add_legend = |anno: &mut SeriesAnno<'_, DB>| {
+            if std::mem::take(&mut first) {
+                let dashed = s.style == Style::Dashed;
+                anno.label(s.label.clone()).legend(move |(x, y)| {
+                    if dashed {
+                        PathElement::new(vec![(x, y), (x + 8, y)], c.stroke_width(3))
+                    } else {
+                        PathElement::new(vec![(x, y), (x + 22, y)], c.stroke_width(3))
+                    }
+                });
+            }
+        };
+        if s.style == Style::Points {
+            let pts: Vec<(f64, f64)> = segments(s).into_iter().flatten().collect();
+            let mut anno =
+                chart.draw_series(pts.into_iter().map(|p| Circle::new(p, 3, c.filled())))?;
+            add_legend(&mut anno);
+            continue;
+        }
+        for pts in segments(s) {
+            let mut anno = match s.style {
+                Style::Dashed => chart.draw_series(DashedLineSeries::new(pts, 8, 6, stroke))?,
+                Style::Step => {
+                    let mut stepped = Vec::with_capacity(2 * pts.len());
+                    for w in pts.windows(2) {
+                        stepped.push(w[0]);
+                        stepped.push((w[1].0, w[0].1));
+                    }
+                    if let Some(l) = pts.last() {
+                        stepped.push(*l);
+                    }
+                    chart.draw_series(LineSeries::new(stepped, stroke))?
+                }
+                _ => chart.draw_series(LineSeries::new(pts, stroke))?,
+            };
+            add_legend(&mut anno);
+        }
+    }
+    if !panel.no_legend {
+        chart
+            .configure_series_labels()
+            .position(corner)
+            .label_font((FAMILY, 15))
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK.mix(0.4))
+            .draw()?;
+    }
+    Ok(())
+}
+
+/// The corner of the plot (upper right, upper left, lower right, lower left) where a
+/// legend box of `size` (fractions of the plot's width and height, plus a margin)
+/// covers no point of the panel; `None` if every corner does.
+fn free_corner(
+    panel: &Panel,
+    (x0, x1): (f64, f64),
+    (y0, y1): (f64, f64),
+    (w, h): (f64, f64),
+) -> Option<SeriesLabelPosition> {
+    if w >= 0.9 || h >= 0.9 {
+        return None;
+    }
+    let (w, h) = (w + 0.04, h + 0.06);
+    let (dx, dy) = (x1 - x0, y1 - y0);
+    let corners = [
+        (SeriesLabelPosition::UpperRight, 1.0 - w, 1.0, 1.0 - h, 1.0),
+        (SeriesLabelPosition::UpperLeft, 0.0, w, 1.0 - h, 1.0),
+        (SeriesLabelPosition::LowerRight, 1.0 - w, 1.0, 0.0, h),
+        (SeriesLabelPosition::LowerLeft, 0.0, w, 0.0, h),
+    ];
+    corners.into_iter().find_map(|(pos, fx0, fx1, fy0, fy1)| {
+        let inside = panel.series.iter().any(|s| {
+            // Lines between points cross the box too: test points densely enough by
+            // also testing midpoints of neighbouring points.
+            let pts =
+                s.x.iter()
+                    .zip(&s.y)
+                    .map(|(x, y)| ((x - x0) / dx, (y - y0) / dy));
+            let mut prev: Option<(f64, f64)> = None;
+            pts.into_iter().any(|(u, v)| {
+                let hit = |u: f64, v: f64| u >= fx0 && u <= fx1 && v >= fy0 && v <= fy1;
+                let mid = prev.is_some_and(|(pu, pv)| hit(0.5 * (u + pu), 0.5 * (v + pv)));
+                prev = Some((u, v));
+                hit(u, v) || mid
+            })
+        });
+        (!inside).then_some(pos)
+    })
+}
+
+fn draw_bars<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    panel: &Panel,
+    bars: &Bars,
+    colour: &dyn Fn(&str) -> RGBColor,
+) -> DrawResult<DB> {
+    let n = bars.categories.len().max(1);
+    let hi =
+        range(bars.groups.iter().flat_map(|g| g.1.iter().copied())).map_or(1.0, |r| r.1.max(0.0));
+    let hi = if hi > 0.0 { hi } else { 1.0 };
+    let legend_room = 1.3 + 0.2 * bars.groups.len() as f64;
+    let mut chart = ChartBuilder::on(area)
+        .margin_left(10)
+        .margin_right(25)
+        .margin_top(8)
+        .x_label_area_size(45)
+        .y_label_area_size(75)
+        .build_cartesian_2d(0.0..n as f64, 0.0..hi * legend_room)?;
+    let cats = bars.categories.clone();
+    let name_of = move |x: &f64| {
+        let k = x.floor();
+        if (x - k - 0.5).abs() < 1e-6 && k >= 0.0 {
+            cats.get(k as usize).cloned().unwrap_or_default()
+        } else {
+            String::new()
+        }
+    };
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .light_line_style(WHITE.mix(0.0))
+        .bold_line_style(BLACK.mix(0.12))
+        .x_labels(2 * n + 1)
+        .x_label_formatter(&name_of)
+        .y_labels(6)
+        .y_label_formatter(&|y| tick(*y))
+        .y_desc(&panel.y_label)
+        .label_style((FAMILY, 15))
+        .axis_desc_style((FAMILY, 17))
+        .draw()?;
+    let g = bars.groups.len().max(1) as f64;
+    let w = 0.8 / g;
+    for (k, (name, values)) in bars.groups.iter().enumerate() {
+        let c = colour(name);
+        let rects: Vec<_> = values
+            .iter()
+            .enumerate()
+            .filter(|(_, v)| v.is_finite())
+            .map(|(i, &v)| {
+                let x0 = i as f64 + 0.1 + k as f64 * w;
+                Rectangle::new([(x0, 0.0), (x0 + w * 0.92, v.max(0.0))], c.filled())
+            })
+            .collect();
+        chart
+            .draw_series(rects)?
+            .label(name.clone())
+            .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 16, y + 6)], c.filled()));
+        let font = (FAMILY, 12).into_font().color(&BLACK);
+        let texts: Vec<_> = values
+            .iter()
+            .enumerate()
+            .filter(|(_, v)| v.is_finite())
+            .map(|(i, &v)| {
+                let x = i as f64 + 0.1 + (k as f64 + 0.46) * w;
+                Text::new(
+                    format!("{v:.2}"),
+                    (x, v.max(0.0)),
+                    font.clone().pos(plotters::style::text_anchor::Pos::new(
+                        plotters::style::text_anchor::HPos::Center,
+                        plotters::style::text_anchor::VPos::Bottom,
+                    )),
+                )
+            })
+            .collect();
+        chart.draw_series(texts)?;
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .label_font((FAMILY, 15))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK.mix(0.4))
+        .draw()?;
+    Ok(())
+}
+
+fn draw_key<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    series: &[Series],
+    colour: &dyn Fn(&str) -> RGBColor,
+) -> DrawResult<DB> {
+    let font: TextStyle = (FAMILY, 16).into_font().into();
+    for (i, s) in series.iter().enumerate() {
+        let y = 20 + 28 * i as i32;
+        let c = colour(s.colour_label());
+        let (x0, x1) = (30, 70);
+        match s.style {
+            Style::Dashed => {
+                for k in 0..3 {
+                    let a = x0 + 15 * k;
+                    area.draw(&PathElement::new(
+                        vec![(a, y), (a + 9, y)],
+                        c.stroke_width(3),
+                    ))?;
+                }
+            }
+            Style::Points => area.draw(&Circle::new((50, y), 4, c.filled()))?,
+            _ => area.draw(&PathElement::new(vec![(x0, y), (x1, y)], c.stroke_width(3)))?,
+        }
+        area.draw_text(&s.label, &font, (x1 + 14, y - 9))?;
+    }
+    Ok(())
+}
+
+fn draw_table<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    rows: &[Vec<String>],
+) -> DrawResult<DB> {
+    let body: TextStyle = (FAMILY, 16).into_font().into();
+    let ncol = rows.iter().map(|r| r.len()).max().unwrap_or(0);
+    let mut widths = vec![0u32; ncol];
+    for r in rows {
+        for (j, c) in r.iter().enumerate() {
+            let (w, _) = area.estimate_text_size(c, &body)?;
+            widths[j] = widths[j].max(w);
+        }
+    }
+    let gap = 28;
+    let (aw, _) = area.dim_in_pixel();
+    let total: u32 = widths.iter().sum::<u32>() + gap * ncol.saturating_sub(1) as u32;
+    let left = (aw.saturating_sub(total) / 2).max(10) as i32;
+    for (i, r) in rows.iter().enumerate() {
+        let y = 12 + 26 * i as i32;
+        let mut x = left;
+        for (j, c) in r.iter().enumerate() {
+            // Numbers right-aligned in their column, text (the first column) left.
+            let (w, _) = area.estimate_text_size(c, &body)?;
+            let at = if j == 0 {
+                x
+            } else {
+                x + widths[j] as i32 - w as i32
+            };
+            let colour = if i == 0 {
+                BLACK.mix(0.6)
+            } else {
+                BLACK.mix(1.0)
+            };
+            area.draw_text(c, &body.color(&colour), (at, y))?;
+            x += (widths[j] + gap) as i32;
+        }
+        if i == 0 {
+            let yl = y + 22;
+            area.draw(&PathElement::new(
+                vec![(left, yl), (left + total as i32, yl)],
+                BLACK.mix(0.4),
+            ))?;
+        }
+    }
+    Ok(())
 }
 
 /// Named numeric columns read from a CSV or JSON file.
@@ -401,19 +933,152 @@ pub enum PlotInput {
     Pulses(Columns),
     /// An OpenSim `.sto`/`.mot` table.
     OpenSim(StoTable),
+    /// One or more synthesis reports (`synthesize --report`); several are compared.
+    Synthesis(Vec<SynthesisReport>),
+    /// A co-actuation output directory of one cycle (`coactuate --out`).
+    Coactuation(Box<CoactCycle>),
+    /// A co-actuation output directory of a fatigue run (`coactuate --fatigue --out`).
+    CoactuationFatigue(Box<CoactFatigue>),
+}
+
+/// What an input is, when told rather than detected (`myostim plot --kind`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PlotKind {
+    /// A trajectory (CSV or JSON columns).
+    Trajectory,
+    /// A pattern (JSON).
+    Pattern,
+    /// A supervised pulse list (CSV).
+    Pulses,
+    /// An OpenSim `.sto`/`.mot` table.
+    OpenSim,
+    /// A synthesis report (JSON).
+    Synthesis,
+    /// A co-actuation directory of one cycle.
+    Coactuation,
+    /// A co-actuation directory of a fatigue run.
+    CoactuationFatigue,
 }
 
 impl PlotInput {
     /// Reads `path` and tells its kind from its content.
     pub fn load(path: &Path) -> Result<Self> {
-        let text = crate::io::read_text(path)?;
+        Self::load_as(std::slice::from_ref(&path.to_path_buf()), None)
+    }
+
+    /// Reads `paths` as `kind`, or tells the kind from the content: a directory (or its
+    /// `summary.json` / `fatigue_summary.json`) is a co-actuation result, a JSON object
+    /// with `strategy` and `criteria` a synthesis report. Several paths must all be
+    /// synthesis reports (drawn side by side).
+    pub fn load_as(paths: &[std::path::PathBuf], kind: Option<PlotKind>) -> Result<Self> {
+        let Some(first) = paths.first() else {
+            return Err(Error::Table {
+                origin: None,
+                message: "nothing to plot: no input".into(),
+            });
+        };
+        if paths.len() > 1 {
+            if kind.is_some_and(|k| k != PlotKind::Synthesis) {
+                return Err(Error::Table {
+                    origin: Some(first.display().to_string()),
+                    message: "several inputs can only be synthesis reports".into(),
+                });
+            }
+            let mut reports = Vec::new();
+            for p in paths {
+                let v: serde_json::Value = serde_json::from_str(&crate::io::read_text(p)?)
+                    .map_err(|e| Error::Table {
+                        origin: Some(p.display().to_string()),
+                        message: format!("not valid JSON: {e}"),
+                    })?;
+                reports.push(SynthesisReport::from_json(&v, p)?);
+            }
+            return Ok(PlotInput::Synthesis(reports));
+        }
+        let path = first.as_path();
         let origin = Some(path.display().to_string());
+        let coact = results::coact_dir(path);
+        let named = path.file_name().and_then(|n| n.to_str());
+        match (kind, &coact) {
+            (Some(PlotKind::Coactuation), Some((dir, ..))) => {
+                return Ok(PlotInput::Coactuation(Box::new(CoactCycle::load(dir)?)))
+            }
+            (Some(PlotKind::CoactuationFatigue), Some((dir, ..))) => {
+                return Ok(PlotInput::CoactuationFatigue(Box::new(CoactFatigue::load(
+                    dir,
+                )?)))
+            }
+            (None, Some((dir, cycle, fatigue))) if path.is_dir() || named.is_some() => {
+                let by_name = (!path.is_dir()).then_some(named).flatten();
+                return match (by_name, cycle, fatigue) {
+                    (Some(results::FATIGUE_SUMMARY), ..) | (None, false, true) => Ok(
+                        PlotInput::CoactuationFatigue(Box::new(CoactFatigue::load(dir)?)),
+                    ),
+                    (Some(_), ..) | (None, true, false) => {
+                        Ok(PlotInput::Coactuation(Box::new(CoactCycle::load(dir)?)))
+                    }
+                    (None, true, true) => Err(Error::Table {
+                        origin,
+                        message: "holds both a cycle run (summary.json) and a fatigue run (fatigue_summary.json): choose one with --kind coactuation or --kind coactuation-fatigue".into(),
+                    }),
+                    (None, false, false) => Err(Error::Table {
+                        origin,
+                        message: format!(
+                            "a directory that is not a co-actuation result: neither {} nor {} in it",
+                            results::CYCLE_SUMMARY,
+                            results::FATIGUE_SUMMARY
+                        ),
+                    }),
+                };
+            }
+            (Some(PlotKind::Coactuation | PlotKind::CoactuationFatigue), None) => {
+                return Err(Error::Table {
+                    origin,
+                    message: "a co-actuation result is a directory (coactuate --out)".into(),
+                })
+            }
+            _ => {}
+        }
+        let text = crate::io::read_text(path)?;
         let first = text.lines().next().unwrap_or("").trim();
-        if text.trim_start().starts_with('{') {
-            let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| Error::Table {
+        let json = || -> Result<serde_json::Value> {
+            serde_json::from_str(&text).map_err(|e| Error::Table {
                 origin: origin.clone(),
                 message: format!("not valid JSON: {e}"),
-            })?;
+            })
+        };
+        match kind {
+            Some(PlotKind::Synthesis) => {
+                return SynthesisReport::from_json(&json()?, path)
+                    .map(|r| PlotInput::Synthesis(vec![r]))
+            }
+            Some(PlotKind::Pattern) => {
+                return StimPattern::from_json(&text)
+                    .map(PlotInput::Pattern)
+                    .map_err(|e| e.with_origin(path))
+            }
+            Some(PlotKind::OpenSim) => {
+                return StoTable::parse(&text, Some(path)).map(PlotInput::OpenSim)
+            }
+            Some(PlotKind::Pulses) => {
+                let c = Columns::parse_csv(&text, path)?;
+                for need in ["t_us", "channel", "phase_width_us", "amplitude_mA"] {
+                    if c.get(need).is_none() {
+                        return Err(Error::Table {
+                            origin,
+                            message: format!("pulse list without a '{need}' column"),
+                        });
+                    }
+                }
+                return Ok(PlotInput::Pulses(c));
+            }
+            Some(PlotKind::Trajectory) if !text.trim_start().starts_with('{') => {
+                return Self::trajectory(Columns::parse_csv(&text, path)?, path)
+            }
+            _ => {}
+        }
+        if text.trim_start().starts_with('{') {
+            let v = json()?;
             if v.get("format").and_then(|f| f.as_str()) == Some(crate::pattern::FORMAT) {
                 return StimPattern::from_json(&text)
                     .map(PlotInput::Pattern)
@@ -433,9 +1098,12 @@ impl PlotInput {
                 }
                 return Self::trajectory(Columns(out), path);
             }
+            if v.get("strategy").is_some() && v.get("criteria").is_some() {
+                return SynthesisReport::from_json(&v, path).map(|r| PlotInput::Synthesis(vec![r]));
+            }
             return Err(Error::Table {
                 origin,
-                message: "JSON that is neither a pattern (\"format\": \"myostim-pattern\") nor a trajectory (\"columns\")".into(),
+                message: "JSON that is neither a pattern (\"format\": \"myostim-pattern\"), a trajectory (\"columns\") nor a synthesis report (\"strategy\", \"criteria\")".into(),
             });
         }
         if text.lines().any(|l| l.trim() == "endheader") {
@@ -450,7 +1118,7 @@ impl PlotInput {
         Err(Error::Table {
             origin,
             message: format!(
-                "cannot tell what to plot: expected a trajectory (CSV starting with t_s, or JSON columns), a pattern (JSON), a pulse list (CSV: {}) or an OpenSim .sto/.mot",
+                "cannot tell what to plot: expected a trajectory (CSV starting with t_s, or JSON columns), a pattern (JSON), a pulse list (CSV: {}), an OpenSim .sto/.mot, a synthesis report (JSON) or a co-actuation output directory",
                 crate::supervise::PULSES_HEADER
             ),
         })
@@ -475,16 +1143,24 @@ impl PlotInput {
             PlotInput::Pattern(p) => pattern_figure(p, title),
             PlotInput::Pulses(c) => pulses_figure(c, title),
             PlotInput::OpenSim(t) => opensim_figure(t, title),
+            PlotInput::Synthesis(r) if r.len() == 1 => results::synthesis_figure(&r[0], title),
+            PlotInput::Synthesis(r) => results::synthesis_comparison_figure(r, title),
+            PlotInput::Coactuation(c) => results::coact_cycle_figure(c, title),
+            PlotInput::CoactuationFatigue(f) => results::coact_fatigue_figure(f, title),
         }
     }
 
-    /// What kind of input it is (`trajectory`, `pattern`, `pulses`, `opensim`).
+    /// What kind of input it is (`trajectory`, `pattern`, `pulses`, `opensim`,
+    /// `synthesis`, `coactuation`, `coactuation-fatigue`).
     pub fn kind(&self) -> &'static str {
         match self {
             PlotInput::Trajectory(_) => "trajectory",
             PlotInput::Pattern(_) => "pattern",
             PlotInput::Pulses(_) => "pulses",
             PlotInput::OpenSim(_) => "opensim",
+            PlotInput::Synthesis(_) => "synthesis",
+            PlotInput::Coactuation(_) => "coactuation",
+            PlotInput::CoactuationFatigue(_) => "coactuation-fatigue",
         }
     }
 }
@@ -517,27 +1193,17 @@ pub fn trajectory_figure(c: &Columns, title: &str) -> Figure {
             })
             .collect()
     };
-    let mut panels = vec![Panel {
-        y_label: "knee flexion (deg)".into(),
-        series: angle,
-    }];
+    let mut panels = vec![Panel::lines("knee flexion (deg)", angle)];
     for (suffix, label) in [
         ("_force_N", "muscle force (N)"),
         ("_recruitment", "recruitment (0–1)"),
     ] {
         let s = pick(suffix);
         if !s.is_empty() {
-            panels.push(Panel {
-                y_label: label.into(),
-                series: s,
-            });
+            panels.push(Panel::lines(label, s));
         }
     }
-    Figure {
-        title: title.into(),
-        x_label: "time (s)".into(),
-        panels,
-    }
+    Figure::stacked(title, "time (s)", panels)
 }
 
 /// Pulse width and amplitude per muscle over time (piecewise constant, as played).
@@ -555,20 +1221,14 @@ pub fn pattern_figure(p: &StimPattern, title: &str) -> Figure {
         pw.push(Series::new(c.muscle.clone(), t.clone(), w, Style::Step));
         amp.push(Series::new(c.muscle, t, a, Style::Step));
     }
-    Figure {
-        title: title.into(),
-        x_label: "time (s)".into(),
-        panels: vec![
-            Panel {
-                y_label: "pulse width (µs)".into(),
-                series: pw,
-            },
-            Panel {
-                y_label: "amplitude (mA)".into(),
-                series: amp,
-            },
+    Figure::stacked(
+        title,
+        "time (s)",
+        vec![
+            Panel::lines("pulse width (µs)", pw),
+            Panel::lines("amplitude (mA)", amp),
         ],
-    }
+    )
 }
 
 /// Each supervised pulse's phase width and amplitude, per channel, at its instant.
@@ -602,20 +1262,14 @@ pub fn pulses_figure(c: &Columns, title: &str) -> Figure {
             Style::Points,
         ));
     }
-    Figure {
-        title: title.into(),
-        x_label: "time (s)".into(),
-        panels: vec![
-            Panel {
-                y_label: "phase width (µs)".into(),
-                series: width,
-            },
-            Panel {
-                y_label: "amplitude (mA)".into(),
-                series: amp,
-            },
+    Figure::stacked(
+        title,
+        "time (s)",
+        vec![
+            Panel::lines("phase width (µs)", width),
+            Panel::lines("amplitude (mA)", amp),
         ],
-    }
+    )
 }
 
 /// Every column of an OpenSim table over time, in one panel.
@@ -633,14 +1287,7 @@ pub fn opensim_figure(t: &StoTable, title: &str) -> Figure {
     } else {
         "value (angles in radians)"
     };
-    Figure {
-        title: title.into(),
-        x_label: "time (s)".into(),
-        panels: vec![Panel {
-            y_label: unit.into(),
-            series,
-        }],
-    }
+    Figure::stacked(title, "time (s)", vec![Panel::lines(unit, series)])
 }
 
 #[cfg(test)]
@@ -648,17 +1295,17 @@ mod tests {
     use super::*;
 
     fn fig() -> Figure {
-        Figure {
-            title: "test".into(),
-            x_label: "time (s)".into(),
-            panels: vec![Panel {
-                y_label: "y (1)".into(),
-                series: vec![
+        Figure::stacked(
+            "test",
+            "time (s)",
+            vec![Panel::lines(
+                "y (1)",
+                vec![
                     Series::new("a", vec![0.0, 1.0, 2.0], vec![0.0, 1.0, 0.0], Style::Line),
                     Series::new("b", vec![0.0, 1.0, 2.0], vec![1.0, 0.0, 1.0], Style::Dashed),
                 ],
-            }],
-        }
+            )],
+        )
     }
 
     #[test]

@@ -37,6 +37,7 @@
 pub mod criteria;
 pub mod problem;
 pub mod reference;
+mod report;
 pub mod solver;
 
 use myostim_core::knee::KneeParams;
@@ -902,7 +903,8 @@ const PATH_STRIDE: usize = 5;
 const LOWER: f64 = 1e-6;
 
 impl Synthesis {
-    /// The report as JSON: settings, status, criteria, widths, supervisor, history.
+    /// The report as JSON: settings, status, criteria, widths, supervisor, history and
+    /// the time series ([`Synthesis::report_series`]).
     pub fn report_json(&self) -> serde_json::Value {
         serde_json::json!({
             "strategy": self.strategy.name(),
@@ -933,6 +935,7 @@ impl Synthesis {
                 "iteration": h.iteration, "cost": h.cost, "violation": h.violation,
                 "step": h.step, "radius": h.radius, "penalty": h.penalty, "accepted": h.accepted,
             })).collect::<Vec<_>>(),
+            "series": self.report_series(),
         })
     }
 }

@@ -1,0 +1,804 @@
+//! Figures of results: synthesis reports (paper 1 Figs. 3–5) and co-actuation output
+//! directories (paper 3 Figs. 3–7).
+
+use std::path::{Path, PathBuf};
+
+use serde_json::Value;
+
+use super::{short, Bars, Columns, Figure, Panel, Series, Style};
+use crate::{Error, Result};
+
+fn table_error(origin: &Path, message: impl Into<String>) -> Error {
+    Error::Table {
+        origin: Some(origin.display().to_string()),
+        message: message.into(),
+    }
+}
+
+/// A synthesis report (`myostim synthesize --report`) with its `series`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SynthesisReport {
+    /// The strategy's name (`tracking`, …).
+    pub strategy: String,
+    /// How the solver ended (`converged`, …).
+    pub status: String,
+    /// E_art (W), E_mus (dimensionless), mean and max R_co (0–1), NRMSD (%; `None`
+    /// without a reference), final angle (degrees).
+    pub e_art_w: f64,
+    /// E_mus (dimensionless).
+    pub e_mus: f64,
+    /// Mean R_co (0–1).
+    pub mean_r_co: f64,
+    /// Peak R_co (0–1).
+    pub max_r_co: f64,
+    /// NRMSD (%); `None` without a reference.
+    pub nrmsd_percent: Option<f64>,
+    /// Final knee flexion (degrees).
+    pub final_angle_deg: f64,
+    /// The series: `t_s`, `knee_flexion_deg`, `reference_knee_flexion_deg` (if any),
+    /// `R_co`, torques, `<muscle>_pulse_width_us`.
+    pub series: Columns,
+}
+
+impl SynthesisReport {
+    /// Reads a report from its JSON value; `origin` names the file in errors.
+    pub fn from_json(v: &Value, origin: &Path) -> Result<Self> {
+        let crit = v
+            .get("criteria")
+            .ok_or_else(|| table_error(origin, "synthesis report without 'criteria'"))?;
+        let num = |key: &str| -> Result<f64> {
+            crit.get(key).and_then(Value::as_f64).ok_or_else(|| {
+                table_error(origin, format!("criteria.{key}: missing or not a number"))
+            })
+        };
+        let text = |key: &str| -> Result<String> {
+            v.get(key)
+                .and_then(Value::as_str)
+                .map(str::to_string)
+                .ok_or_else(|| table_error(origin, format!("{key}: missing or not text")))
+        };
+        let series = v.get("series").and_then(Value::as_object).ok_or_else(|| {
+            table_error(
+                origin,
+                "synthesis report without 'series' (written by an older myostim: run \
+                 `myostim synthesize --report` again)",
+            )
+        })?;
+        let mut cols = Vec::new();
+        for (name, c) in series {
+            match c {
+                Value::Array(a) => {
+                    let mut col = Vec::with_capacity(a.len());
+                    for (i, x) in a.iter().enumerate() {
+                        col.push(match x {
+                            Value::Null => f64::NAN,
+                            _ => x.as_f64().ok_or_else(|| {
+                                table_error(origin, format!("series.{name}[{i}]: not a number"))
+                            })?,
+                        });
+                    }
+                    cols.push((name.clone(), col));
+                }
+                Value::Null | Value::Number(_) => {}
+                _ => return Err(table_error(origin, format!("series.{name}: not an array"))),
+            }
+        }
+        let series = Columns(cols);
+        let n = series
+            .get("t_s")
+            .ok_or_else(|| table_error(origin, "series.t_s: missing"))?
+            .len();
+        for need in ["knee_flexion_deg", "R_co"] {
+            if series.get(need).is_none() {
+                return Err(table_error(origin, format!("series.{need}: missing")));
+            }
+        }
+        if let Some((name, c)) = series.0.iter().find(|(_, c)| c.len() != n) {
+            return Err(table_error(
+                origin,
+                format!("series.{name}: {} values, series.t_s has {n}", c.len()),
+            ));
+        }
+        Ok(SynthesisReport {
+            strategy: text("strategy")?,
+            status: text("status")?,
+            e_art_w: num("E_art_W")?,
+            e_mus: num("E_mus")?,
+            mean_r_co: num("mean_R_co")?,
+            max_r_co: num("max_R_co")?,
+            nrmsd_percent: crit.get("NRMSD_percent").and_then(Value::as_f64),
+            final_angle_deg: num("final_angle_deg")?,
+            series,
+        })
+    }
+
+    fn t(&self) -> Vec<f64> {
+        self.series.get("t_s").unwrap_or(&[]).to_vec()
+    }
+
+    fn col(&self, name: &str) -> Vec<f64> {
+        self.series.get(name).unwrap_or(&[]).to_vec()
+    }
+
+    fn widths(&self) -> Vec<(String, Vec<f64>)> {
+        self.series
+            .0
+            .iter()
+            .filter_map(|(n, c)| {
+                n.strip_suffix("_pulse_width_us")
+                    .map(|m| (m.to_string(), c.clone()))
+            })
+            .collect()
+    }
+}
+
+const CRITERIA_HEADER: [&str; 7] = [
+    "strategy",
+    "status",
+    "E_art (W)",
+    "E_mus",
+    "mean R_co",
+    "max R_co",
+    "NRMSD (%)",
+];
+
+fn criteria_row(r: &SynthesisReport) -> Vec<String> {
+    vec![
+        r.strategy.clone(),
+        r.status.clone(),
+        short(r.e_art_w),
+        short(r.e_mus),
+        short(r.mean_r_co),
+        short(r.max_r_co),
+        r.nrmsd_percent.map_or("–".into(), short),
+    ]
+}
+
+/// One report (paper 1 Fig. 3 and 5): its criteria, the knee angle against its
+/// reference, R_co(t), the two muscles' torques and pulse widths over time.
+pub fn synthesis_figure(r: &SynthesisReport, title: &str) -> Figure {
+    let t = r.t();
+    let mut angle = vec![Series::new(
+        "knee flexion",
+        t.clone(),
+        r.col("knee_flexion_deg"),
+        Style::Line,
+    )];
+    let reference = r.col("reference_knee_flexion_deg");
+    if reference.iter().any(|x| x.is_finite()) {
+        angle.push(Series::new(
+            "reference",
+            t.clone(),
+            reference,
+            Style::Dashed,
+        ));
+    }
+    let mut header: Vec<String> = CRITERIA_HEADER.iter().map(|s| s.to_string()).collect();
+    header.push("final (deg)".into());
+    let mut row = criteria_row(r);
+    row.push(short(r.final_angle_deg));
+    let mut panels = vec![
+        Panel::table("criteria (paper 1 eqs. 15–17, 19)", vec![header, row]),
+        Panel::lines("knee flexion (deg)", angle),
+        Panel::lines(
+            "co-contraction R_co (0–1)",
+            vec![Series::new("R_co", t.clone(), r.col("R_co"), Style::Line)],
+        )
+        .including(&[0.0, 1.0]),
+    ];
+    let torques: Vec<Series> = ["quadriceps", "hamstrings"]
+        .iter()
+        .filter_map(|m| {
+            r.series
+                .get(&format!("{m}_torque_N_m"))
+                .map(|c| Series::new(*m, t.clone(), c.to_vec(), Style::Line))
+        })
+        .collect();
+    if !torques.is_empty() {
+        panels.push(Panel::lines("muscle torque (N·m)", torques));
+    }
+    let widths: Vec<Series> = r
+        .widths()
+        .into_iter()
+        .map(|(m, w)| Series::new(m, t.clone(), w, Style::Step))
+        .collect();
+    if !widths.is_empty() {
+        panels.push(Panel::lines("pulse width (µs)", widths).including(&[0.0]));
+    }
+    Figure::stacked(title, "time (s)", panels)
+}
+
+/// Several reports side by side (paper 1 Fig. 5): their criteria, R_co(t), E_art and
+/// E_mus normalised by their largest value, the knee angles and quadriceps widths.
+pub fn synthesis_comparison_figure(reports: &[SynthesisReport], title: &str) -> Figure {
+    // Strategies can repeat (e.g. two weightings): number the repeats.
+    let mut names: Vec<String> = Vec::new();
+    for r in reports {
+        let mut name = r.strategy.clone();
+        let mut k = 2;
+        while names.contains(&name) {
+            name = format!("{} ({k})", r.strategy);
+            k += 1;
+        }
+        names.push(name);
+    }
+    let mut rows = vec![CRITERIA_HEADER.iter().map(|s| s.to_string()).collect()];
+    for (r, name) in reports.iter().zip(&names) {
+        let mut row = criteria_row(r);
+        row[0] = name.clone();
+        rows.push(row);
+    }
+    let mut table = Panel::table("criteria (paper 1 eqs. 15–17, 19)", rows);
+    table.span = 2;
+    let max_art = reports.iter().map(|r| r.e_art_w).fold(0.0, f64::max);
+    let max_mus = reports.iter().map(|r| r.e_mus).fold(0.0, f64::max);
+    let norm = |x: f64, m: f64| if m > 0.0 { x / m } else { 0.0 };
+    let bars = Bars {
+        categories: vec![
+            "E_art / max".into(),
+            "E_mus / max".into(),
+            "mean R_co".into(),
+        ],
+        groups: reports
+            .iter()
+            .zip(&names)
+            .map(|(r, n)| {
+                (
+                    n.clone(),
+                    vec![
+                        norm(r.e_art_w, max_art),
+                        norm(r.e_mus, max_mus),
+                        r.mean_r_co,
+                    ],
+                )
+            })
+            .collect(),
+    };
+    let per = |col: &str, style: Style| -> Vec<Series> {
+        reports
+            .iter()
+            .zip(&names)
+            .map(|(r, n)| Series::new(n.clone(), r.t(), r.col(col), style))
+            .collect()
+    };
+    let widths: Vec<Series> = reports
+        .iter()
+        .zip(&names)
+        .filter_map(|(r, n)| {
+            r.series
+                .get("quadriceps_pulse_width_us")
+                .map(|w| Series::new(n.clone(), r.t(), w.to_vec(), Style::Step))
+        })
+        .collect();
+    let mut panels = vec![
+        table,
+        Panel::lines("co-contraction R_co (0–1)", per("R_co", Style::Line))
+            .including(&[0.0, 1.0])
+            .titled("co-contraction rate (Fig. 5a)"),
+        Panel {
+            title: "energetic criteria, normalised (Fig. 5b)".into(),
+            y_label: "criterion (0–1)".into(),
+            bars: Some(bars),
+            ..Default::default()
+        },
+        Panel::lines("knee flexion (deg)", per("knee_flexion_deg", Style::Line))
+            .titled("knee flexion"),
+    ];
+    if !widths.is_empty() {
+        panels.push(
+            Panel::lines("pulse width (µs)", widths)
+                .including(&[0.0])
+                .titled("quadriceps pulse width"),
+        );
+    }
+    for p in panels.iter_mut().skip(2) {
+        p.no_legend = p.bars.is_none();
+    }
+    Figure {
+        title: title.into(),
+        x_label: "time (s)".into(),
+        panels,
+        columns: 2,
+    }
+}
+
+/// A co-actuation output directory (`myostim coactuate --out DIR`) of one cycle.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CoactCycle {
+    /// The cost's name (`cf1`, …).
+    pub cost: String,
+    /// The joints (`hip_flexion_r`, …).
+    pub joints: Vec<String>,
+    /// The muscles.
+    pub muscles: Vec<String>,
+    /// The FES unit (`mA` or `Hz`), if the profiles were written.
+    pub fes_unit: Option<String>,
+    /// `orthosis.csv`: pct, per joint moment, orthosis and muscle torque (N·m).
+    pub orthosis: Columns,
+    /// `activations.csv`: pct, one column per muscle (0–1).
+    pub activations: Columns,
+    /// `fes.csv`: one column per muscle in `fes_unit`, if present.
+    pub fes: Option<Columns>,
+    /// Orthosis share of each joint's torque (0–1), from the summary.
+    pub orthosis_share: Vec<Option<f64>>,
+}
+
+/// A co-actuation output directory of a fatigue run (`--fatigue`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct CoactFatigue {
+    /// The fatigue law (`exponential`, `riener`).
+    pub model: String,
+    /// The cost's name.
+    pub cost: String,
+    /// Cycles run.
+    pub cycles: usize,
+    /// One cycle's period (s).
+    pub period_s: f64,
+    /// Frames without a solution.
+    pub unsolved_frames: usize,
+    /// The joints.
+    pub joints: Vec<String>,
+    /// The muscles.
+    pub muscles: Vec<String>,
+    /// `fatigue_cycles.csv`: start_s, mean_activation, mean_psi, unsolved_frames,
+    /// `<joint>_orthosis_share` per cycle.
+    pub cycle_table: Columns,
+    /// `fatigue_orthosis.csv`: t_s, per joint orthosis and muscle torque (N·m).
+    pub orthosis: Columns,
+    /// `fatigue_fes.csv`, if present; its unit.
+    pub fes: Option<(Columns, String)>,
+}
+
+fn read_json(path: &Path) -> Result<Value> {
+    let text = crate::io::read_text(path)?;
+    serde_json::from_str(&text).map_err(|e| table_error(path, format!("not valid JSON: {e}")))
+}
+
+fn read_csv(path: &Path) -> Result<Columns> {
+    Columns::parse_csv(&crate::io::read_text(path)?, path)
+}
+
+fn names(v: &Value, key: &str, field: &str, origin: &Path) -> Result<Vec<String>> {
+    v.get(key)
+        .and_then(Value::as_array)
+        .map(|a| {
+            a.iter()
+                .filter_map(|x| x.get(field).and_then(Value::as_str).map(str::to_string))
+                .collect::<Vec<_>>()
+        })
+        .filter(|n| !n.is_empty())
+        .ok_or_else(|| table_error(origin, format!("{key}: missing, or without {field} names")))
+}
+
+fn need(c: &Columns, name: &str, origin: &Path) -> Result<()> {
+    c.get(name)
+        .map(|_| ())
+        .ok_or_else(|| table_error(origin, format!("no column '{name}'")))
+}
+
+/// The summary file of a cycle run.
+pub const CYCLE_SUMMARY: &str = "summary.json";
+/// The summary file of a fatigue run.
+pub const FATIGUE_SUMMARY: &str = "fatigue_summary.json";
+
+impl CoactCycle {
+    /// Reads the directory `dir`.
+    pub fn load(dir: &Path) -> Result<Self> {
+        let sp = dir.join(CYCLE_SUMMARY);
+        let s = read_json(&sp)?;
+        let joints = names(&s, "joints", "joint", &sp)?;
+        let muscles = names(&s, "muscles", "muscle", &sp)?;
+        let op = dir.join("orthosis.csv");
+        let orthosis = read_csv(&op)?;
+        need(&orthosis, "pct", &op)?;
+        for j in &joints {
+            for part in ["moment", "orthosis", "muscle"] {
+                need(&orthosis, &format!("{j}_{part}_Nm"), &op)?;
+            }
+        }
+        let ap = dir.join("activations.csv");
+        let activations = read_csv(&ap)?;
+        need(&activations, "pct", &ap)?;
+        for m in &muscles {
+            need(&activations, m, &ap)?;
+        }
+        let fes_unit = s
+            .get("fes_unit")
+            .and_then(Value::as_str)
+            .map(str::to_string);
+        let fp = dir.join("fes.csv");
+        let fes = match (&fes_unit, fp.exists()) {
+            (Some(u), true) => {
+                let f = read_csv(&fp)?;
+                for m in &muscles {
+                    need(&f, &format!("{m}_{u}"), &fp)?;
+                }
+                Some(f)
+            }
+            _ => None,
+        };
+        let orthosis_share = s
+            .get("joints")
+            .and_then(Value::as_array)
+            .map(|a| {
+                a.iter()
+                    .map(|j| j.get("orthosis_share").and_then(Value::as_f64))
+                    .collect()
+            })
+            .unwrap_or_default();
+        Ok(CoactCycle {
+            cost: s
+                .get("cost")
+                .and_then(Value::as_str)
+                .unwrap_or("?")
+                .to_string(),
+            joints,
+            muscles,
+            fes_unit,
+            orthosis,
+            activations,
+            fes,
+            orthosis_share,
+        })
+    }
+}
+
+impl CoactFatigue {
+    /// Reads the directory `dir`.
+    pub fn load(dir: &Path) -> Result<Self> {
+        let sp = dir.join(FATIGUE_SUMMARY);
+        let s = read_json(&sp)?;
+        let joints = names(&s, "orthosis_share_first_cycle", "joint", &sp)?;
+        let uint = |k: &str| -> Result<usize> {
+            s.get(k)
+                .and_then(Value::as_u64)
+                .map(|x| x as usize)
+                .ok_or_else(|| table_error(&sp, format!("{k}: missing or not a whole number")))
+        };
+        let cycles = uint("cycles")?;
+        let unsolved_frames = uint("unsolved_frames")?;
+        let period_s = s
+            .get("period_s")
+            .and_then(Value::as_f64)
+            .filter(|p| *p > 0.0)
+            .ok_or_else(|| table_error(&sp, "period_s: missing or not a positive number"))?;
+        if cycles == 0 {
+            return Err(table_error(&sp, "cycles: 0"));
+        }
+        let cp = dir.join("fatigue_cycles.csv");
+        let cycle_table = read_csv(&cp)?;
+        for c in ["start_s", "mean_activation", "mean_psi"] {
+            need(&cycle_table, c, &cp)?;
+        }
+        for j in &joints {
+            need(&cycle_table, &format!("{j}_orthosis_share"), &cp)?;
+        }
+        let op = dir.join("fatigue_orthosis.csv");
+        let orthosis = read_csv(&op)?;
+        need(&orthosis, "t_s", &op)?;
+        for j in &joints {
+            for part in ["orthosis", "muscle"] {
+                need(&orthosis, &format!("{j}_{part}_Nm"), &op)?;
+            }
+        }
+        let fp = dir.join("fatigue_fes.csv");
+        // The muscles and the unit come from the FES table's columns (`<muscle>_<unit>`
+        // then `<muscle>_reach`), or from the activations' header without it.
+        let (muscles, fes) = if fp.exists() {
+            let f = read_csv(&fp)?;
+            let reach: Vec<String> =
+                f.0.iter()
+                    .filter_map(|(n, _)| n.strip_suffix("_reach").map(str::to_string))
+                    .collect();
+            let first = reach
+                .first()
+                .ok_or_else(|| table_error(&fp, "no <muscle>_reach columns"))?;
+            let unit =
+                f.0.iter()
+                    .find_map(|(n, _)| {
+                        n.strip_prefix(&format!("{first}_"))
+                            .filter(|u| *u != "reach")
+                    })
+                    .ok_or_else(|| table_error(&fp, format!("no column {first}_<unit>")))?
+                    .to_string();
+            for m in &reach {
+                need(&f, &format!("{m}_{unit}"), &fp)?;
+            }
+            (reach, Some((f, unit)))
+        } else {
+            let ap = dir.join("fatigue_activations.csv");
+            let a = read_csv(&ap)?;
+            let m =
+                a.0.iter()
+                    .map(|(n, _)| n.clone())
+                    .filter(|n| n != "t_s" && n != "status")
+                    .collect();
+            (m, None)
+        };
+        Ok(CoactFatigue {
+            model: s
+                .get("model")
+                .and_then(Value::as_str)
+                .unwrap_or("?")
+                .to_string(),
+            cost: s
+                .get("cost")
+                .and_then(Value::as_str)
+                .unwrap_or("?")
+                .to_string(),
+            cycles,
+            period_s,
+            unsolved_frames,
+            joints,
+            muscles,
+            cycle_table,
+            orthosis,
+            fes,
+        })
+    }
+
+    /// Frames per cycle.
+    fn frames_per_cycle(&self) -> usize {
+        self.orthosis
+            .get("t_s")
+            .map_or(0, |t| t.len() / self.cycles.max(1))
+    }
+
+    /// The cycles drawn as profiles: the first, the last, and the two nearest to a
+    /// third and two thirds of the run (paper 3 Figs. 6–7: 0, 60, 120, 180 s).
+    pub fn snapshot_cycles(&self) -> Vec<usize> {
+        let last = self.cycles - 1;
+        let mut out: Vec<usize> = [0.0, 1.0 / 3.0, 2.0 / 3.0, 1.0]
+            .iter()
+            .map(|f| ((f * last as f64).round() as usize).min(last))
+            .collect();
+        out.dedup();
+        out
+    }
+}
+
+/// A joint's name without the side suffix (`knee_angle_r` → `knee angle`).
+fn joint_title(j: &str) -> String {
+    j.trim_end_matches("_r")
+        .trim_end_matches("_l")
+        .replace('_', " ")
+}
+
+/// One cycle (paper 3 Figs. 3–5): each joint's moment shared between muscles and
+/// orthosis, each muscle's activation and FES profile over the gait cycle.
+pub fn coact_cycle_figure(c: &CoactCycle, title: &str) -> Figure {
+    let pct = c.orthosis.get("pct").unwrap_or(&[]).to_vec();
+    let col = |t: &Columns, n: &str| t.get(n).unwrap_or(&[]).to_vec();
+    let mut panels = Vec::new();
+    for j in &c.joints {
+        let mut p = Panel::lines(
+            "torque (N·m)",
+            vec![
+                Series::new(
+                    "joint moment",
+                    pct.clone(),
+                    col(&c.orthosis, &format!("{j}_moment_Nm")),
+                    Style::Dashed,
+                ),
+                Series::new(
+                    "muscles",
+                    pct.clone(),
+                    col(&c.orthosis, &format!("{j}_muscle_Nm")),
+                    Style::Line,
+                ),
+                Series::new(
+                    "orthosis",
+                    pct.clone(),
+                    col(&c.orthosis, &format!("{j}_orthosis_Nm")),
+                    Style::Line,
+                ),
+            ],
+        )
+        .titled(format!("{} torque (Fig. 3)", joint_title(j)));
+        p.no_legend = true;
+        panels.push(p);
+    }
+    if let Some(p) = panels.first() {
+        panels.push(Panel::key("torques: key", p.series.clone()));
+    }
+    let mut rows = vec![vec!["joint".to_string(), "orthosis share".into()]];
+    for (j, s) in c.joints.iter().zip(&c.orthosis_share) {
+        rows.push(vec![
+            joint_title(j),
+            s.map_or("–".into(), |x| format!("{:.1} %", 100.0 * x)),
+        ]);
+    }
+    panels.push(Panel::table(format!("cost {}", c.cost), rows));
+    let apct = c.activations.get("pct").unwrap_or(&[]).to_vec();
+    for (i, m) in c.muscles.iter().enumerate() {
+        let mut p = Panel::lines(
+            "activation (0–1)",
+            vec![Series::new(
+                "activation",
+                apct.clone(),
+                col(&c.activations, m),
+                Style::Line,
+            )],
+        )
+        .including(&[0.0])
+        .titled(format!("{m} activation"));
+        p.no_legend = true;
+        p.new_row = i == 0;
+        panels.push(p);
+    }
+    if let (Some(f), Some(u)) = (&c.fes, &c.fes_unit) {
+        // fes.csv has no pct column: its rows are the cycle's frames, as orthosis.csv's.
+        let fpct: Vec<f64> = apct
+            .iter()
+            .copied()
+            .take(f.get("t_s").map_or(0, <[f64]>::len))
+            .collect();
+        for (i, m) in c.muscles.iter().enumerate() {
+            let mut p = Panel::lines(
+                format!("FES ({u})"),
+                vec![Series::new(
+                    "FES",
+                    fpct.clone(),
+                    col(f, &format!("{m}_{u}")),
+                    Style::Line,
+                )],
+            )
+            .titled(format!("{m} FES profile (Fig. 5)"));
+            p.no_legend = true;
+            p.new_row = i == 0;
+            panels.push(p);
+        }
+    }
+    Figure {
+        title: title.into(),
+        x_label: "gait cycle (%)".into(),
+        panels,
+        columns: 5,
+    }
+}
+
+/// A fatigue run (paper 3 Figs. 6–7): the orthosis share and mean activation and ψ
+/// over time, the torques of the first and last cycles, each muscle's FES profile at
+/// four moments of the run.
+pub fn coact_fatigue_figure(f: &CoactFatigue, title: &str) -> Figure {
+    let start = f.cycle_table.get("start_s").unwrap_or(&[]).to_vec();
+    let col = |t: &Columns, n: &str| t.get(n).unwrap_or(&[]).to_vec();
+    let time = Some("time (s)".to_string());
+    let share: Vec<Series> = f
+        .joints
+        .iter()
+        .map(|j| {
+            Series::new(
+                joint_title(j),
+                start.clone(),
+                col(&f.cycle_table, &format!("{j}_orthosis_share"))
+                    .into_iter()
+                    .map(|x| 100.0 * x)
+                    .collect(),
+                Style::Line,
+            )
+        })
+        .collect();
+    let mut p_share = Panel::lines("orthosis share (%)", share)
+        .including(&[0.0, 100.0])
+        .titled("orthosis share of the torque, per cycle");
+    p_share.x_label = time.clone();
+    p_share.span = 2;
+    let mut p_mean = Panel::lines(
+        "mean over muscles (0–1)",
+        vec![
+            Series::new(
+                "activation",
+                start.clone(),
+                col(&f.cycle_table, "mean_activation"),
+                Style::Line,
+            ),
+            Series::new(
+                "ψ (fatigue)",
+                start.clone(),
+                col(&f.cycle_table, "mean_psi"),
+                Style::Line,
+            ),
+        ],
+    )
+    .including(&[0.0, 1.0])
+    .titled("activation and fatigue, per cycle");
+    p_mean.x_label = time;
+    p_mean.span = 2;
+    let duration = f.cycles as f64 * f.period_s;
+    let mut t = Panel::table(
+        format!("{} fatigue, {}", f.model, f.cost),
+        vec![
+            vec!["run".into(), String::new()],
+            vec!["cycles".into(), f.cycles.to_string()],
+            vec!["duration".into(), format!("{duration:.1} s")],
+            vec!["unsolved frames".into(), f.unsolved_frames.to_string()],
+        ],
+    );
+    t.span = 1;
+    let mut panels = vec![p_share, p_mean, t];
+    let n = f.frames_per_cycle();
+    let pct: Vec<f64> = (0..n).map(|i| 100.0 * i as f64 / n as f64).collect();
+    let slice = |v: Vec<f64>, cycle: usize| -> Vec<f64> {
+        v.get(cycle * n..(cycle + 1) * n)
+            .map(<[f64]>::to_vec)
+            .unwrap_or_default()
+    };
+    let last = f.cycles - 1;
+    let at = |cycle: usize| format!("t = {:.0} s", cycle as f64 * f.period_s);
+    for (k, j) in f.joints.iter().enumerate() {
+        let mut series = Vec::new();
+        for (cycle, dash) in [(0, Style::Line), (last, Style::Dashed)] {
+            for part in ["muscle", "orthosis"] {
+                let who = if part == "muscle" {
+                    "muscles"
+                } else {
+                    "orthosis"
+                };
+                series.push(
+                    Series::new(
+                        format!("{who}, {}", at(cycle)),
+                        pct.clone(),
+                        slice(col(&f.orthosis, &format!("{j}_{part}_Nm")), cycle),
+                        dash,
+                    )
+                    .coloured_as(who),
+                );
+            }
+        }
+        let mut p = Panel::lines("torque (N·m)", series.clone())
+            .titled(format!("{} torque: first and last cycles", joint_title(j)));
+        p.new_row = k == 0;
+        p.no_legend = true;
+        panels.push(p);
+        if k + 1 == f.joints.len() {
+            let mut key = Panel::key("torques: key", series);
+            key.span = 2;
+            panels.push(key);
+        }
+    }
+    if let Some((fes, unit)) = &f.fes {
+        for (i, m) in f.muscles.iter().enumerate() {
+            let series = f
+                .snapshot_cycles()
+                .into_iter()
+                .map(|c| {
+                    Series::new(
+                        at(c),
+                        pct.clone(),
+                        slice(col(fes, &format!("{m}_{unit}")), c),
+                        Style::Line,
+                    )
+                })
+                .collect();
+            let mut p =
+                Panel::lines(format!("FES ({unit})"), series).titled(format!("{m} FES profile"));
+            p.new_row = i == 0;
+            p.no_legend = i > 0;
+            panels.push(p);
+        }
+    }
+    Figure {
+        title: title.into(),
+        x_label: "gait cycle (%)".into(),
+        panels,
+        columns: 5,
+    }
+}
+
+/// A co-actuation directory's kind: which summary it holds. `path` may be the
+/// directory or one of its summary files.
+pub fn coact_dir(path: &Path) -> Option<(PathBuf, bool, bool)> {
+    let dir = if path.is_dir() {
+        path.to_path_buf()
+    } else {
+        let name = path.file_name()?.to_str()?;
+        if name != CYCLE_SUMMARY && name != FATIGUE_SUMMARY {
+            return None;
+        }
+        path.parent()?.to_path_buf()
+    };
+    let cycle = dir.join(CYCLE_SUMMARY).is_file();
+    let fatigue = dir.join(FATIGUE_SUMMARY).is_file();
+    Some((dir, cycle, fatigue))
+}
