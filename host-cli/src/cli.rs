@@ -54,7 +54,7 @@ pub enum Command {
     /// simulate a whole protocol from a known model.
     #[command(subcommand)]
     Identify(IdentifyCommand),
-    /// Recordings (MCAP files written by --record): summarise one.
+    /// Recordings (MCAP files written by --record): summarise one, convert a firmware log.
     #[command(subcommand)]
     Record(RecordCommand),
     /// Draw a trajectory, a pattern, a supervised pulse list, an OpenSim .sto/.mot
@@ -82,6 +82,23 @@ pub enum RecordCommand {
     Info {
         /// The MCAP file.
         file: PathBuf,
+        /// Print the summary as JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Convert the firmware's semihosting log (docs/firmware.md) into a recording with
+    /// the /stim/pulses and /safety/events channels of `pattern supervise --record`.
+    #[command(after_help = EXIT_CODES)]
+    ConvertFirmware {
+        /// The log (the firmware's semihosting standard output).
+        log: PathBuf,
+        /// The recording to write (written atomically; nothing on error).
+        #[arg(long, value_name = "FILE.mcap")]
+        out: PathBuf,
+        /// The pattern the firmware played (JSON or device form), to name the channels'
+        /// muscles; without it they are named channel0, channel1, …
+        #[arg(long)]
+        pattern: Option<PathBuf>,
         /// Print the summary as JSON.
         #[arg(long)]
         json: bool,

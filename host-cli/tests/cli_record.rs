@@ -1,97 +1,19 @@
-//! Integration tests of the binary's recordings and pictures: `--record` on `simulate`
-//! and `pattern supervise`, `record info`, `plot`, `simulate --format mot`; exit codes,
-//! messages, and that a failed run leaves no file.
+//! Integration tests of the binary's recordings: `--record` on `simulate`, `pattern
+//! supervise`, `synthesize` and `coactuate`, `record info`, `record convert-firmware`,
+//! `simulate --format mot`; exit codes, messages, and that a failed run leaves no file.
+//! (Pictures: `cli_plot.rs`.)
 
 use std::fs;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
-const BIN: &str = env!("CARGO_BIN_EXE_myostim");
-const ROOT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/..");
+mod common;
 
-fn repo(p: &str) -> String {
-    format!("{ROOT}/{p}")
-}
-
-/// A scratch directory per test, removed when dropped.
-struct Scratch(PathBuf);
-
-impl Scratch {
-    fn new(test: &str) -> Self {
-        let root = std::env::temp_dir().join(format!("myostim-rec-{}-{test}", std::process::id()));
-        let _ = fs::remove_dir_all(&root);
-        fs::create_dir_all(&root).unwrap();
-        Scratch(root)
-    }
-    fn path(&self, name: &str) -> PathBuf {
-        self.0.join(name)
-    }
-    fn entries(&self) -> Vec<String> {
-        let mut v: Vec<String> = fs::read_dir(&self.0)
-            .unwrap()
-            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-            .collect();
-        v.sort();
-        v
-    }
-}
-
-impl Drop for Scratch {
-    fn drop(&mut self) {
-        let _ = fs::remove_dir_all(&self.0);
-    }
-}
-
-struct Run {
-    code: Option<i32>,
-    stdout: String,
-    stderr: String,
-}
-
-fn run(args: &[&str]) -> Run {
-    let o = Command::new(BIN).args(args).output().unwrap();
-    Run {
-        code: o.status.code(),
-        stdout: String::from_utf8_lossy(&o.stdout).into_owned(),
-        stderr: String::from_utf8_lossy(&o.stderr).into_owned(),
-    }
-}
-
-fn ok(args: &[&str]) -> Run {
-    let r = run(args);
-    assert_eq!(r.code, Some(0), "{args:?}: {}", r.stderr);
-    assert!(
-        r.stderr.is_empty(),
-        "{args:?} wrote to stderr: {}",
-        r.stderr
-    );
-    r
-}
-
-/// Fails with exit code 1, an `Error:` message holding every needle, and no panic.
-fn fails(args: &[&str], needles: &[&str]) -> Run {
-    let r = run(args);
-    assert_eq!(r.code, Some(1), "{args:?}: {} {}", r.stdout, r.stderr);
-    assert!(r.stderr.starts_with("Error: "), "{}", r.stderr);
-    assert!(!r.stderr.contains("panicked"), "{}", r.stderr);
-    for n in needles {
-        assert!(r.stderr.contains(n), "{args:?}: {n:?} not in {}", r.stderr);
-    }
-    r
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
-fn json(text: &str) -> serde_json::Value {
-    serde_json::from_str(text).unwrap()
-}
+use common::{fails, json, repo, run_ok as ok, s, Scratch};
 
 const PATTERN: &str = "examples/patterns/quadriceps_ramp_20hz.json";
 
 fn simulate(dir: &Scratch, extra: &[&str]) -> (PathBuf, PathBuf) {
-    let (out, rec) = (dir.path("t.csv"), dir.path("t.mcap"));
+    let (out, rec) = (dir.out("t.csv"), dir.out("t.mcap"));
     let pattern = repo(PATTERN);
     let mut args = vec![
         "simulate",
@@ -111,7 +33,7 @@ fn simulate(dir: &Scratch, extra: &[&str]) -> (PathBuf, PathBuf) {
 
 #[test]
 fn simulate_records_knee_and_muscle_channels() {
-    let d = Scratch::new("sim");
+    let d = Scratch::new("rec", "sim");
     let (_, rec) = simulate(&d, &["--quiet"]);
     let info = json(&ok(&["record", "info", s(&rec), "--json"]).stdout);
     assert_eq!(info["messages"], 3 * 5001);
@@ -153,8 +75,8 @@ fn simulate_records_knee_and_muscle_channels() {
 
 #[test]
 fn supervise_records_pulses_and_events() {
-    let d = Scratch::new("sup");
-    let rec = d.path("s.mcap");
+    let d = Scratch::new("rec", "sup");
+    let rec = d.out("s.mcap");
     let g = repo("tests/golden/supervise");
     let r = ok(&[
         "pattern",
@@ -163,7 +85,7 @@ fn supervise_records_pulses_and_events() {
         "--limits",
         &format!("{g}/clamped_triplets.limits.toml"),
         "--out",
-        s(&d.path("p.csv")),
+        s(&d.out("p.csv")),
         "--record",
         s(&rec),
         "--json",
@@ -194,24 +116,24 @@ fn supervise_records_pulses_and_events() {
 
 #[test]
 fn record_info_rejects_what_is_not_a_recording() {
-    let d = Scratch::new("bad");
-    let bad = d.path("bad.mcap");
+    let d = Scratch::new("rec", "bad");
+    let bad = d.out("bad.mcap");
     fs::write(&bad, "hello").unwrap();
     fails(
         &["record", "info", s(&bad)],
         &["recording", "bad.mcap", "not an MCAP file"],
     );
     fails(
-        &["record", "info", s(&d.path("none.mcap"))],
+        &["record", "info", s(&d.out("none.mcap"))],
         &["cannot read", "none.mcap"],
     );
 }
 
 #[test]
 fn failed_record_leaves_no_file() {
-    let d = Scratch::new("norec");
+    let d = Scratch::new("rec", "norec");
     let pattern = repo(PATTERN);
-    let rec = d.path("missing-dir/t.mcap");
+    let rec = d.out("missing-dir/t.mcap");
     fails(
         &[
             "simulate",
@@ -220,145 +142,19 @@ fn failed_record_leaves_no_file() {
             "--duration",
             "5",
             "--out",
-            s(&d.path("t.csv")),
+            s(&d.out("t.csv")),
             "--record",
             s(&rec),
         ],
         &["cannot write", "t.mcap"],
     );
-    assert!(d.entries().is_empty(), "{:?}", d.entries());
-}
-
-fn png_size(bytes: &[u8]) -> (u32, u32) {
-    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "not a PNG");
-    assert_eq!(&bytes[12..16], b"IHDR");
-    let be = |i: usize| u32::from_be_bytes([bytes[i], bytes[i + 1], bytes[i + 2], bytes[i + 3]]);
-    (be(16), be(20))
-}
-
-fn check_svg(text: &str, needles: &[&str]) {
-    assert!(
-        text.starts_with("<svg") && text.trim_end().ends_with("</svg>"),
-        "not an SVG"
-    );
-    assert!(text.matches("<polyline").count() + text.matches("<circle").count() >= 3);
-    for n in needles {
-        assert!(text.contains(n), "{n:?} not in the SVG");
-    }
-}
-
-#[test]
-fn plot_draws_every_input_kind_as_png_and_svg() {
-    let d = Scratch::new("plot");
-    let (csv, _) = simulate(&d, &["--quiet"]);
-    // A trajectory in JSON, with a reference column added.
-    let tj = d.path("t.json");
-    let pattern = repo(PATTERN);
-    ok(&[
-        "simulate",
-        "--pattern",
-        &pattern,
-        "--duration",
-        "5",
-        "--out",
-        s(&tj),
-        "--format",
-        "json",
-        "-q",
-    ]);
-    let mut v = json(&fs::read_to_string(&tj).unwrap());
-    let n = v["columns"]["t_s"].as_array().unwrap().len();
-    v["columns"]["reference_knee_flexion_deg"] = serde_json::json!(vec![40.0; n]);
-    fs::write(&tj, v.to_string()).unwrap();
-    let pulses = d.path("p.csv");
-    let g = repo("tests/golden/supervise");
-    ok(&[
-        "pattern",
-        "supervise",
-        &format!("{g}/clamped_triplets.json"),
-        "--limits",
-        &format!("{g}/clamped_triplets.limits.toml"),
-        "--out",
-        s(&pulses),
-        "-q",
-    ]);
-    let sto = repo("crates/myostim-host/testdata/opensim/knee_swing_id.sto");
-    let cases: [(&str, &str, usize, &[&str]); 5] = [
-        (
-            s(&csv),
-            "trajectory",
-            3,
-            &["knee flexion (deg)", "quadriceps"],
-        ),
-        (s(&tj), "trajectory", 3, &["reference", "muscle force (N)"]),
-        (&pattern, "pattern", 2, &["pulse width (µs)", "quadriceps"]),
-        (s(&pulses), "pulses", 2, &["phase width (µs)", "channel 1"]),
-        (&sto, "opensim", 1, &["knee_angle_moment"]),
-    ];
-    for (i, (input, kind, panels, needles)) in cases.iter().enumerate() {
-        let png = d.path(&format!("{i}.png"));
-        let svg = d.path(&format!("{i}.svg"));
-        let r = ok(&["plot", input, "--out", s(&png), "--json"]);
-        let j = json(&r.stdout);
-        assert_eq!(j["kind"], *kind, "{input}");
-        assert_eq!(j["panels"].as_array().unwrap().len(), *panels, "{input}");
-        let bytes = fs::read(&png).unwrap();
-        assert_eq!(
-            png_size(&bytes),
-            (1000, 60 + 260 * *panels as u32),
-            "{input}"
-        );
-        assert!(bytes.len() > 20_000, "{input}: {} bytes", bytes.len());
-        let r = ok(&["plot", input, "--out", s(&svg), "--title", "my title"]);
-        assert!(r.stdout.contains(&format!("drew {kind}")), "{}", r.stdout);
-        let text = fs::read_to_string(&svg).unwrap();
-        check_svg(&text, needles);
-        assert!(text.contains("my title"));
-    }
-}
-
-#[test]
-fn plot_errors_name_the_problem_and_leave_nothing() {
-    let d = Scratch::new("plotbad");
-    let pattern = repo(PATTERN);
-    fails(
-        &["plot", &pattern, "--out", s(&d.path("x.jpg"))],
-        &["x.jpg", ".png or .svg"],
-    );
-    let junk = d.path("junk.txt");
-    fs::write(&junk, "a,b\n1,2\n").unwrap();
-    fails(
-        &["plot", s(&junk), "--out", s(&d.path("x.png"))],
-        &["junk.txt", "cannot tell what to plot"],
-    );
-    let bad = d.path("bad.csv");
-    fs::write(&bad, "t_s,knee_flexion_deg\n0,1\n0.1,oops\n").unwrap();
-    fails(
-        &["plot", s(&bad), "--out", s(&d.path("x.png"))],
-        &[
-            "bad.csv",
-            "line 3, column 2 ('knee_flexion_deg')",
-            "\"oops\"",
-        ],
-    );
-    let nok = d.path("noknee.csv");
-    fs::write(&nok, "t_s,x\n0,1\n").unwrap();
-    fails(
-        &["plot", s(&nok), "--out", s(&d.path("x.svg"))],
-        &["without a 'knee_flexion_deg' column"],
-    );
-    let left: Vec<String> = d
-        .entries()
-        .into_iter()
-        .filter(|e| e.starts_with('x') || e.starts_with('.'))
-        .collect();
-    assert!(left.is_empty(), "{left:?}");
+    assert!(d.out_entries().is_empty(), "{:?}", d.out_entries());
 }
 
 #[test]
 fn simulate_writes_an_opensim_motion() {
-    let d = Scratch::new("mot");
-    let mot = d.path("t.mot");
+    let d = Scratch::new("rec", "mot");
+    let mot = d.out("t.mot");
     let pattern = repo(PATTERN);
     ok(&[
         "simulate",
@@ -417,8 +213,8 @@ fn same(a: f64, b: f64) -> bool {
 #[test]
 fn synthesize_records_iterations_trajectory_and_pulses() {
     use myostim_host::record::Recording;
-    let d = Scratch::new("synth");
-    let (out, report, rec) = (d.path("p.json"), d.path("r.json"), d.path("s.mcap"));
+    let d = Scratch::new("rec", "synth");
+    let (out, report, rec) = (d.out("p.json"), d.out("r.json"), d.out("s.mcap"));
     ok(&[
         "synthesize",
         "--quiet",
@@ -499,8 +295,8 @@ fn synthesize_records_iterations_trajectory_and_pulses() {
 #[test]
 fn coactuate_records_frames_and_muscle_states() {
     use myostim_host::record::{Column, Recording};
-    let d = Scratch::new("coact");
-    let (out, rec) = (d.path("out"), d.path("c.mcap"));
+    let d = Scratch::new("rec", "coact");
+    let (out, rec) = (d.out("out"), d.out("c.mcap"));
     let data = repo("data/gait2392_walk");
     ok(&[
         "coactuate",
@@ -566,15 +362,15 @@ fn coactuate_records_frames_and_muscle_states() {
 fn coactuate_reads_opensim_files_and_writes_sto_beside_the_csvs() {
     use myostim_host::coactuation::Dataset;
     use myostim_host::opensim::StoTable;
-    let d = Scratch::new("coact-sto");
+    let d = Scratch::new("rec", "coact-sto");
     let data = repo("data/gait2392_walk");
-    let sto = d.path("sto");
+    let sto = d.out("sto");
     fs::create_dir_all(&sto).unwrap();
     Dataset::load_csv_dir(Path::new(&data), None, None)
         .unwrap()
         .save_sto_dir(&sto)
         .unwrap();
-    let (a, b) = (d.path("from_csv"), d.path("from_sto"));
+    let (a, b) = (d.out("from_csv"), d.out("from_sto"));
     ok(&["coactuate", "--quiet", "--data", &data, "--out", s(&a)]);
     ok(&[
         "coactuate",
@@ -632,4 +428,225 @@ fn coactuate_reads_opensim_files_and_writes_sto_beside_the_csvs() {
         ],
         &["coordinates.sto"],
     );
+}
+
+/// The golden patterns of tests/golden/supervise.
+const GOLDEN: [&str; 4] = [
+    "clamped_triplets",
+    "quadriceps_ramp_20hz",
+    "two_channels_doublets_ramps",
+    "variable_frequency_pauses",
+];
+
+/// Encodes a golden pattern as the firmware receives it (with its limits file if any),
+/// and records the host's supervision of those bytes.
+fn host_recording(d: &Scratch, name: &str) -> (String, std::path::PathBuf) {
+    let g = repo("tests/golden/supervise");
+    let bin = d.out(&format!("{name}.bin"));
+    let limits = format!("{g}/{name}.limits.toml");
+    let json_path = format!("{g}/{name}.json");
+    let mut enc = vec!["pattern", "encode", &json_path, "--out", s(&bin)];
+    if Path::new(&limits).exists() {
+        enc.extend(["--limits", &limits]);
+    }
+    ok(&enc);
+    let rec = d.out(&format!("{name}.host.mcap"));
+    ok(&[
+        "pattern",
+        "supervise",
+        s(&bin),
+        "--out",
+        s(&d.out(&format!("{name}.host.csv"))),
+        "--events",
+        s(&d.out(&format!("{name}.host.events.csv"))),
+        "--record",
+        s(&rec),
+        "-q",
+    ]);
+    (s(&bin).to_string(), rec)
+}
+
+/// The pulses and events channels of a recording, compared as text (NaN = NaN).
+fn stim_channels(p: &Path) -> String {
+    let rec = myostim_host::record::Recording::read(p).unwrap();
+    let topics: Vec<&str> = rec.channels.iter().map(|c| c.topic.as_str()).collect();
+    assert_eq!(
+        topics,
+        ["/stim/pulses", "/safety/events"],
+        "{}",
+        p.display()
+    );
+    format!("{:?}", rec.channels)
+}
+
+#[test]
+fn a_firmware_log_gives_the_host_recordings_messages() {
+    let d = Scratch::new("rec", "fw");
+    let data = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/firmware");
+    // Logs of the firmware itself (QEMU) on two golden patterns.
+    for (name, pulses, events) in [
+        ("clamped_triplets", 59, 92),
+        ("two_channels_doublets_ramps", 118, 7),
+    ] {
+        let (bin, host) = host_recording(&d, name);
+        let out = d.out(&format!("{name}.fw.mcap"));
+        let log = format!("{data}/{name}.log");
+        let r = ok(&[
+            "record",
+            "convert-firmware",
+            &log,
+            "--pattern",
+            &bin,
+            "--out",
+            s(&out),
+            "--json",
+        ]);
+        let v = json(&r.stdout);
+        assert_eq!(
+            (v["pulses"].as_u64(), v["events"].as_u64()),
+            (Some(pulses), Some(events))
+        );
+        assert_eq!(v["exit_status"], 0);
+        assert_eq!(stim_channels(&out), stim_channels(&host), "{name}");
+        let info = json(&ok(&["record", "info", s(&out), "--json"]).stdout);
+        assert_eq!(info["metadata"]["command"], "record convert-firmware");
+        assert_eq!(info["metadata"]["firmware_exit_status"], "0");
+        assert_eq!(info["metadata"]["tick_us"], "1000");
+    }
+    // Every golden pattern: a log written from the host's own pulse and event lists in
+    // the firmware's format (event values as the bits of their f64, `x` + 16 hex
+    // digits), converted, gives the host recording's messages.
+    for name in GOLDEN {
+        let (bin, host) = host_recording(&d, name);
+        let pulses = fs::read_to_string(d.out(&format!("{name}.host.csv"))).unwrap();
+        let events = fs::read_to_string(d.out(&format!("{name}.host.events.csv"))).unwrap();
+        let channels = json(&ok(&["pattern", "validate", &bin, "--json"]).stdout)["channels"]
+            .as_array()
+            .unwrap()
+            .len();
+        let mut log = format!("i,channels {channels},end_us 0,tick_us 1000\n");
+        let mut n = 0;
+        for row in pulses.lines().skip(1) {
+            let f: Vec<&str> = row.split(',').collect();
+            let ua = (f[4].parse::<f64>().unwrap() * 1000.0).round() as u64;
+            log += &format!("p,{},{},{},{ua},{},{},{ua}\n", f[0], f[1], f[2], f[3], f[2]);
+            n += 1;
+        }
+        for row in events.lines().skip(1) {
+            let f: Vec<&str> = row.split(',').collect();
+            let x = |v: &str| format!("x{:016x}", v.parse::<f64>().unwrap().to_bits());
+            log += &format!(
+                "e,{},{},{},{},{},{},{}\n",
+                f[0],
+                f[1],
+                f[2],
+                x(f[3]),
+                x(f[4]),
+                x(f[5]),
+                f[6]
+            );
+        }
+        log += &format!("s,emitted {n},outputs enabled\nq,0\n");
+        let path = d.write_input(&format!("{name}.log"), &log);
+        let out = d.out(&format!("{name}.made.mcap"));
+        ok(&[
+            "record",
+            "convert-firmware",
+            s(&path),
+            "--pattern",
+            &bin,
+            "--out",
+            s(&out),
+            "-q",
+        ]);
+        assert_eq!(stim_channels(&out), stim_channels(&host), "{name}");
+    }
+}
+
+#[test]
+fn a_bad_firmware_log_names_line_and_problem_and_writes_nothing() {
+    let d = Scratch::new("rec", "fwbad");
+    let data = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/firmware");
+    let good = fs::read_to_string(format!("{data}/two_channels_doublets_ramps.log")).unwrap();
+    let lines: Vec<&str> = good.lines().collect();
+    let third_pulse = lines
+        .iter()
+        .enumerate()
+        .filter(|(_, l)| l.starts_with("p,"))
+        .nth(2)
+        .unwrap()
+        .0;
+    let with = |k: usize, line: &str| {
+        let mut v = lines.clone();
+        v[k] = line;
+        v.join("\n") + "\n"
+    };
+    let out = d.out("x.mcap");
+    for (text, needles) in [
+        (
+            with(third_pulse, "p,60000,0,200,20000,100,190,20000"),
+            vec![format!("line {}: unbalanced pulse", third_pulse + 1)],
+        ),
+        (
+            with(third_pulse, "p,60000,0,20o,20000,100,200,20000"),
+            vec![format!(
+                "line {}: first phase width (µs) \"20o\"",
+                third_pulse + 1
+            )],
+        ),
+        (
+            with(third_pulse, "p,60000,0,200"),
+            vec![format!(
+                "line {}: 'p' line with 4 fields, expected 8",
+                third_pulse + 1
+            )],
+        ),
+        (
+            with(0, "i,channels two,end_us 2000000,tick_us 1000"),
+            vec!["line 1: malformed 'i' line".to_string()],
+        ),
+        (
+            // A lost pulse line: the end's count tells.
+            lines
+                .iter()
+                .enumerate()
+                .filter(|&(k, _)| k != third_pulse)
+                .map(|(_, l)| *l)
+                .collect::<Vec<_>>()
+                .join("\n"),
+            vec!["says 118 pulses were emitted, the log has 117".to_string()],
+        ),
+        (
+            "x,pattern refused: bad CRC\nq,2\n".to_string(),
+            vec!["the firmware played nothing: pattern refused: bad CRC".to_string()],
+        ),
+    ] {
+        let log = d.write_input("bad.log", &text);
+        let mut n: Vec<&str> = needles.iter().map(String::as_str).collect();
+        n.push("bad.log");
+        fails(
+            &["record", "convert-firmware", s(&log), "--out", s(&out)],
+            &n,
+        );
+        assert!(d.out_entries().is_empty(), "{:?}", d.out_entries());
+    }
+    // A pattern whose channels do not match the log's.
+    let one = repo("examples/patterns/quadriceps_ramp_20hz.json");
+    let log = d.write_input("good.log", &good);
+    fails(
+        &[
+            "record",
+            "convert-firmware",
+            s(&log),
+            "--pattern",
+            &one,
+            "--out",
+            s(&out),
+        ],
+        &[
+            "the pattern has 1 channels, the log's 'i' line says 2",
+            "good.log",
+        ],
+    );
+    assert!(d.out_entries().is_empty(), "{:?}", d.out_entries());
 }

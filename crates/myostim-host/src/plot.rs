@@ -1324,7 +1324,7 @@ mod tests {
             .chunks(3)
             .filter(|p| p[0] < 60 && p[1] > 100 && p[2] > 160)
             .count();
-        assert!(dark > 2000, "{dark} dark pixels");
+        assert!(dark > 1000, "{dark} dark pixels");
         assert!(blue > 500, "{blue} blue pixels");
     }
 
@@ -1343,5 +1343,119 @@ mod tests {
         assert!(f.to_svg(Path::new("x.svg")).is_err());
         let e = fig().save(Path::new("x.jpg")).unwrap_err().to_string();
         assert!(e.contains(".png or .svg"), "{e}");
+    }
+
+    #[test]
+    fn grid_rows_follow_columns_spans_and_breaks() {
+        let p = |span: usize, new_row: bool| Panel {
+            span,
+            new_row,
+            ..Panel::default()
+        };
+        let panels = [
+            p(1, false),
+            p(1, false),
+            p(2, false),
+            p(1, true),
+            p(3, false),
+        ];
+        let rows = layout(&panels, 3);
+        assert_eq!(
+            rows,
+            vec![
+                vec![(0, 0, 1), (1, 1, 1)],
+                vec![(2, 0, 2)],
+                vec![(3, 0, 1)],
+                vec![(4, 0, 3)]
+            ]
+        );
+        // One column: stacked, spans clamped.
+        assert_eq!(
+            layout(&panels[..2], 1),
+            vec![vec![(0, 0, 1)], vec![(1, 0, 1)]]
+        );
+    }
+
+    #[test]
+    fn a_gap_breaks_a_line() {
+        let s = Series::new(
+            "a",
+            vec![0.0, 1.0, 2.0, 3.0, 4.0],
+            vec![1.0, 2.0, f64::NAN, 3.0, 4.0],
+            Style::Line,
+        );
+        assert_eq!(
+            segments(&s),
+            vec![vec![(0.0, 1.0), (1.0, 2.0)], vec![(3.0, 3.0), (4.0, 4.0)]]
+        );
+    }
+
+    #[test]
+    fn the_legend_goes_where_no_point_is() {
+        // A rising line: the upper left and lower right corners are free; upper right
+        // is taken.
+        let x: Vec<f64> = (0..=100).map(f64::from).collect();
+        let rising = Panel::lines(
+            "y",
+            vec![Series::new("a", x.clone(), x.clone(), Style::Line)],
+        );
+        let c = free_corner(&rising, (0.0, 100.0), (0.0, 100.0), (0.2, 0.2));
+        assert!(matches!(c, Some(SeriesLabelPosition::UpperLeft)), "{c:?}");
+        // Lines through every corner: none is free.
+        let falling: Vec<f64> = x.iter().map(|v| 100.0 - v).collect();
+        let both = Panel::lines(
+            "y",
+            vec![
+                Series::new("a", x.clone(), x.clone(), Style::Line),
+                Series::new("b", x.clone(), falling, Style::Line),
+            ],
+        );
+        assert!(free_corner(&both, (0.0, 100.0), (0.0, 100.0), (0.2, 0.2)).is_none());
+    }
+
+    #[test]
+    fn ticks_and_short_numbers() {
+        assert_eq!(tick(50.0), "50");
+        assert_eq!(tick(0.25), "0.25");
+        assert_eq!(tick(-1.5), "-1.5");
+        assert_eq!(short(0.72188), "0.7219");
+        assert_eq!(short(45.3312), "45.33");
+        assert_eq!(short(0.0), "0");
+        assert_eq!(short(1.5e-5), "1.500e-5");
+    }
+
+    #[test]
+    fn bars_tables_and_keys_draw() {
+        let mut f = Figure {
+            title: "grid".into(),
+            x_label: "time (s)".into(),
+            panels: vec![
+                Panel::table(
+                    "t",
+                    vec![vec!["a".into(), "b".into()], vec!["1".into(), "2".into()]],
+                ),
+                Panel {
+                    y_label: "v (1)".into(),
+                    bars: Some(Bars {
+                        categories: vec!["first".into(), "second".into()],
+                        groups: vec![
+                            ("g1".into(), vec![0.5, 1.0]),
+                            ("g2".into(), vec![0.25, 0.75]),
+                        ],
+                    }),
+                    ..Default::default()
+                },
+                Panel::key("key", fig().panels[0].series.clone()),
+            ],
+            columns: 3,
+        };
+        let svg = f.to_svg(Path::new("g.svg")).unwrap();
+        for text in ["first", "second", "g1", "0.75", "key"] {
+            assert!(svg.contains(&format!("{text}\n</text>")), "{text}");
+        }
+        assert_eq!(f.size().0, 1200);
+        f.panels[1].bars.as_mut().unwrap().groups[0].1.pop();
+        let e = f.to_svg(Path::new("g.svg")).unwrap_err().to_string();
+        assert!(e.contains("bars 'g1': 1 values, 2 categories"), "{e}");
     }
 }

@@ -22,6 +22,14 @@
 //! | `/safety/events` | [`event_schema`] | [`record_events`] (`pattern supervise`) |
 //! | `/synthesis/iterations` | [`synthesis_iteration_schema`] | [`record_synthesis_iterations`] (`synthesize`) |
 //! | `/coactuation/frame` | [`coactuation_frame_schema`] | [`record_coactuation`] (`coactuate`) |
+//!
+//! A firmware run's semihosting log becomes a recording with the same `/stim/pulses`
+//! and `/safety/events` messages as `pattern supervise --record` ([`FirmwareLog`],
+//! `myostim record convert-firmware`).
+
+mod firmware;
+
+pub use firmware::FirmwareLog;
 
 use std::collections::BTreeMap;
 use std::io::Cursor;

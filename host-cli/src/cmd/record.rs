@@ -1,12 +1,66 @@
-//! `myostim record info`.
+//! `myostim record info`, `myostim record convert-firmware`.
 
 use anyhow::{Context, Result};
-use myostim_host::record::Recording;
+use myostim_host::record::{FirmwareLog, Recording};
 
 use crate::cli::RecordCommand;
 
 pub fn run(cmd: &RecordCommand, quiet: bool) -> Result<()> {
     match cmd {
+        RecordCommand::ConvertFirmware {
+            log,
+            out,
+            pattern,
+            json,
+        } => {
+            let fw = FirmwareLog::read(log)?;
+            let muscles: Vec<String> = match pattern {
+                Some(p) => myostim_host::supervise::load_any(p)?
+                    .0
+                    .channels
+                    .iter()
+                    .map(|c| c.muscle.clone())
+                    .collect(),
+                None => Vec::new(),
+            };
+            let mut rec = fw.to_recorder(&muscles).map_err(|e| e.with_origin(log))?;
+            rec.set_metadata("firmware_log", &log.display().to_string());
+            if let Some(p) = pattern {
+                rec.set_metadata("pattern", &p.display().to_string());
+            }
+            rec.finish(out)?;
+            if *json {
+                let v = serde_json::json!({
+                    "log": log.display().to_string(),
+                    "out": out.display().to_string(),
+                    "pulses": fw.pulses.len(),
+                    "events": fw.events.len(),
+                    "channels": fw.channels,
+                    "exit_status": fw.exit_status,
+                    "warnings": fw.warnings,
+                });
+                println!(
+                    "{}",
+                    serde_json::to_string(&v).context("cannot format the summary")?
+                );
+            } else if !quiet {
+                for w in &fw.warnings {
+                    eprintln!("warning: the firmware logged: {w}");
+                }
+                println!(
+                    "{}: {} pulses, {} events on {} channels{}",
+                    log.display(),
+                    fw.pulses.len(),
+                    fw.events.len(),
+                    fw.channels,
+                    fw.exit_status
+                        .map(|q| format!(", firmware exit status {q}"))
+                        .unwrap_or_default()
+                );
+                println!("wrote {}", out.display());
+            }
+            Ok(())
+        }
         RecordCommand::Info { file, json } => {
             let progress = crate::progress::Progress::start("reading", quiet);
             let rec = Recording::read(file);

@@ -9,6 +9,14 @@ use std::process::Command;
 /// The built binary.
 pub const BIN: &str = env!("CARGO_BIN_EXE_myostim");
 
+/// The repository's root.
+pub const ROOT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/..");
+
+/// A path of the repository (`examples/…`, `tests/golden/…`) as an argument.
+pub fn repo(p: &str) -> String {
+    format!("{ROOT}/{p}")
+}
+
 /// A scratch directory per test, `in/` for inputs and `out/` for outputs, removed when
 /// dropped.
 pub struct Scratch {
@@ -102,4 +110,22 @@ pub fn run_ok(args: &[&str]) -> Run {
         "myostim {args:?} wrote to stderr: {r:#?}"
     );
     r
+}
+
+/// Runs, and asserts exit code 1 with an `Error:` message holding every needle, and no
+/// panic; returns the run.
+pub fn fails(args: &[&str], needles: &[&str]) -> Run {
+    let r = run(args);
+    assert_eq!(r.code, Some(1), "{args:?}: {} {}", r.stdout, r.stderr);
+    assert!(r.stderr.starts_with("Error: "), "{}", r.stderr);
+    assert!(!r.stderr.contains("panicked"), "{}", r.stderr);
+    for n in needles {
+        assert!(r.stderr.contains(n), "{args:?}: {n:?} not in {}", r.stderr);
+    }
+    r
+}
+
+/// Parses JSON text (a `--json` summary).
+pub fn json(text: &str) -> serde_json::Value {
+    serde_json::from_str(text).unwrap()
 }
