@@ -625,13 +625,12 @@ fn draw_lines<DB: DrawingBackend>(
         };
         if s.style == Style::Points {
             let pts: Vec<(f64, f64)> = segments(s).into_iter().flatten().collect();
-            let mut anno =
-                chart.draw_series(pts.into_iter().map(|p| Circle::new(p, 3, c.filled())))?;
-            add_legend(&mut anno);
+            let anno = chart.draw_series(pts.into_iter().map(|p| Circle::new(p, 3, c.filled())))?;
+            add_legend(anno);
             continue;
         }
         for pts in segments(s) {
-            let mut anno = match s.style {
+            let anno = match s.style {
                 Style::Dashed => chart.draw_series(DashedLineSeries::new(pts, 8, 6, stroke))?,
                 Style::Step => {
                     let mut stepped = Vec::with_capacity(2 * pts.len());
@@ -646,7 +645,7 @@ fn draw_lines<DB: DrawingBackend>(
                 }
                 _ => chart.draw_series(LineSeries::new(pts, stroke))?,
             };
-            add_legend(&mut anno);
+            add_legend(anno);
         }
     }
     if !panel.no_legend {

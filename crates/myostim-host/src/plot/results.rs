@@ -802,3 +802,100 @@ pub fn coact_dir(path: &Path) -> Option<(PathBuf, bool, bool)> {
     let fatigue = dir.join(FATIGUE_SUMMARY).is_file();
     Some((dir, cycle, fatigue))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cols(v: &[(&str, Vec<f64>)]) -> Columns {
+        Columns(v.iter().map(|(n, c)| (n.to_string(), c.clone())).collect())
+    }
+
+    #[test]
+    fn a_cycle_figure_draws_the_directory_columns() {
+        let pct = vec![0.0, 50.0, 100.0];
+        let c = CoactCycle {
+            cost: "cf1".into(),
+            joints: vec!["knee_angle_r".into()],
+            muscles: vec!["vas_lat_r".into(), "bifemsh_r".into()],
+            fes_unit: Some("mA".into()),
+            orthosis: cols(&[
+                ("pct", pct.clone()),
+                ("knee_angle_r_moment_Nm", vec![3.0, 5.0, f64::NAN]),
+                ("knee_angle_r_orthosis_Nm", vec![1.0, 2.0, f64::NAN]),
+                ("knee_angle_r_muscle_Nm", vec![2.0, 3.0, f64::NAN]),
+            ]),
+            activations: cols(&[
+                ("pct", pct.clone()),
+                ("vas_lat_r", vec![0.1, 0.2, 0.3]),
+                ("bifemsh_r", vec![0.0, 0.5, 0.0]),
+            ]),
+            fes: Some(cols(&[
+                ("t_s", vec![0.0, 0.5, 1.0]),
+                ("vas_lat_r_mA", vec![20.0, 30.0, 40.0]),
+                ("bifemsh_r_mA", vec![20.0, 45.0, 20.0]),
+            ])),
+            orthosis_share: vec![Some(0.4)],
+        };
+        let f = coact_cycle_figure(&c, "t");
+        // Joint, key, table, two activations, two FES profiles.
+        assert_eq!(f.panels.len(), 7);
+        let knee = &f.panels[0];
+        assert_eq!(knee.title, "knee angle torque (Fig. 3)");
+        let by = |l: &str| knee.series.iter().find(|s| s.label == l).unwrap();
+        assert_eq!(by("muscles").y[..2], [2.0, 3.0]);
+        assert_eq!(by("orthosis").y[..2], [1.0, 2.0]);
+        assert_eq!(by("joint moment").style, Style::Dashed);
+        assert_eq!(f.panels[2].table[1], vec!["knee angle", "40.0 %"]);
+        assert!(f.panels[3].new_row && f.panels[5].new_row);
+        assert_eq!(f.panels[4].series[0].y, vec![0.0, 0.5, 0.0]);
+        assert_eq!(f.panels[6].series[0].y, vec![20.0, 45.0, 20.0]);
+        assert_eq!(f.panels[6].series[0].x, pct);
+        assert_eq!(f.panels[6].y_label, "FES (mA)");
+    }
+
+    #[test]
+    fn a_fatigue_figure_slices_cycles() {
+        // 4 cycles of 2 frames.
+        let t: Vec<f64> = (0..8).map(|i| f64::from(i) * 0.5).collect();
+        let stim: Vec<f64> = (0..8).map(f64::from).collect();
+        let f = CoactFatigue {
+            model: "exponential".into(),
+            cost: "cf1".into(),
+            cycles: 4,
+            period_s: 1.0,
+            unsolved_frames: 0,
+            joints: vec!["hip_flexion_r".into()],
+            muscles: vec!["rect_fem_r".into()],
+            cycle_table: cols(&[
+                ("start_s", vec![0.0, 1.0, 2.0, 3.0]),
+                ("mean_activation", vec![0.1; 4]),
+                ("mean_psi", vec![1.0, 0.9, 0.8, 0.7]),
+                ("hip_flexion_r_orthosis_share", vec![0.5, 0.6, 0.7, 0.8]),
+            ]),
+            orthosis: cols(&[
+                ("t_s", t.clone()),
+                ("hip_flexion_r_orthosis_Nm", stim.clone()),
+                ("hip_flexion_r_muscle_Nm", stim.iter().map(|x| -x).collect()),
+            ]),
+            fes: Some((cols(&[("t_s", t), ("rect_fem_r_mA", stim)]), "mA".into())),
+        };
+        assert_eq!(f.snapshot_cycles(), vec![0, 1, 2, 3]);
+        let fig = coact_fatigue_figure(&f, "t");
+        assert_eq!(fig.panels[0].series[0].y, vec![50.0, 60.0, 70.0, 80.0]);
+        let hip = &fig.panels[3];
+        let by = |l: &str| hip.series.iter().find(|s| s.label == l).unwrap();
+        assert_eq!(by("orthosis, t = 0 s").y, vec![0.0, 1.0]);
+        assert_eq!(by("muscles, t = 3 s").y, vec![-6.0, -7.0]);
+        assert_eq!(by("muscles, t = 3 s").style, Style::Dashed);
+        assert_eq!(by("muscles, t = 3 s").colour_of.as_deref(), Some("muscles"));
+        let prof = fig.panels.last().unwrap();
+        assert_eq!(prof.title, "rect_fem_r FES profile");
+        assert_eq!(prof.series[2].label, "t = 2 s");
+        assert_eq!(prof.series[2].y, vec![4.0, 5.0]);
+        assert_eq!(prof.series[2].x, vec![0.0, 50.0]);
+        // Of a long run, four moments: first, last, a third and two thirds.
+        let long = CoactFatigue { cycles: 146, ..f };
+        assert_eq!(long.snapshot_cycles(), vec![0, 48, 97, 145]);
+    }
+}
