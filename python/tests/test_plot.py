@@ -108,6 +108,11 @@ def test_synthesis_from_a_cli_report(plt: object, reports: dict[str, Path], tmp_
         np.testing.assert_array_equal(q.get_ydata(), s["quadriceps_pulse_width_us"])
     assert "tracking (converged)" in ax[0].get_title()
     _png(fig, tmp_path / "r.png")
+    # What is drawn is the series as written (the default knee's syntheses do not
+    # co-contract, so R_co is 0 throughout: give it a shape).
+    ramp = np.linspace(0.0, 1.0, len(s["t_s"]))
+    fig = mplot.synthesis({**rep, "series": {**s, "R_co": list(ramp)}})
+    np.testing.assert_array_equal(fig.axes[1].lines[0].get_ydata(), ramp)
     # Strategy 3 has no reference: one line in the angle's axes.
     fig = mplot.synthesis(reports["point-to-point"])
     assert [l.get_label() for l in fig.axes[0].lines] == ["knee flexion"]

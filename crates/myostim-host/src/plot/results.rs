@@ -811,6 +811,89 @@ mod tests {
         Columns(v.iter().map(|(n, c)| (n.to_string(), c.clone())).collect())
     }
 
+    fn report(strategy: &str, e_art: f64, e_mus: f64, reference: bool) -> SynthesisReport {
+        let mut v = serde_json::json!({
+            "strategy": strategy,
+            "status": "converged",
+            "criteria": {"E_art_W": e_art, "E_mus": e_mus, "mean_R_co": 0.25, "max_R_co": 0.5,
+                         "NRMSD_percent": 1.5, "final_angle_deg": 45.0},
+            "series": {
+                "t_s": [0.0, 1.0, 2.0],
+                "knee_flexion_deg": [90.0, 60.0, 45.0],
+                "reference_knee_flexion_deg": [90.0, 62.0, 45.0],
+                "R_co": [0.0, 0.5, 0.25],
+                "quadriceps_torque_N_m": [0.0, 2.0, 3.0],
+                "hamstrings_torque_N_m": [0.0, 1.0, 0.5],
+                "quadriceps_pulse_width_us": [0.0, 100.0, 200.0],
+                "every_rows": 5,
+            },
+        });
+        if !reference {
+            v["series"]["reference_knee_flexion_deg"] = Value::Null;
+            v["criteria"]["NRMSD_percent"] = Value::Null;
+        }
+        SynthesisReport::from_json(&v, Path::new("r.json")).unwrap()
+    }
+
+    #[test]
+    fn a_report_figure_draws_its_series_and_criteria() {
+        let r = report("tracking", 0.5, 0.2, true);
+        let f = synthesis_figure(&r, "t");
+        let labels: Vec<&str> = f.panels.iter().map(|p| p.y_label.as_str()).collect();
+        assert_eq!(
+            labels,
+            [
+                "",
+                "knee flexion (deg)",
+                "co-contraction R_co (0–1)",
+                "muscle torque (N·m)",
+                "pulse width (µs)"
+            ]
+        );
+        assert_eq!(
+            f.panels[0].table[1],
+            [
+                "tracking",
+                "converged",
+                "0.5000",
+                "0.2000",
+                "0.2500",
+                "0.5000",
+                "1.500",
+                "45.00"
+            ]
+        );
+        assert_eq!(f.panels[1].series[1].y, vec![90.0, 62.0, 45.0]);
+        assert_eq!(f.panels[1].series[1].style, Style::Dashed);
+        assert_eq!(f.panels[2].series[0].y, vec![0.0, 0.5, 0.25]);
+        assert_eq!(f.panels[2].y_include, vec![0.0, 1.0]);
+        assert_eq!(f.panels[3].series[1].y, vec![0.0, 1.0, 0.5]);
+        assert_eq!(f.panels[4].series[0].label, "quadriceps");
+        assert_eq!(f.panels[4].series[0].style, Style::Step);
+        // Without a reference: one line, no NRMSD.
+        let f = synthesis_figure(&report("point-to-point", 1.0, 0.1, false), "t");
+        assert_eq!(f.panels[1].series.len(), 1);
+        assert_eq!(f.panels[0].table[1][6], "–");
+    }
+
+    #[test]
+    fn reports_side_by_side_normalise_the_energies() {
+        let rs = [
+            report("tracking", 0.5, 0.2, true),
+            report("tracking", 1.0, 0.1, true),
+            report("point-to-point", 0.25, 0.05, false),
+        ];
+        let f = synthesis_comparison_figure(&rs, "t");
+        let bars = f.panels[2].bars.as_ref().unwrap();
+        let names: Vec<&str> = bars.groups.iter().map(|g| g.0.as_str()).collect();
+        assert_eq!(names, ["tracking", "tracking (2)", "point-to-point"]);
+        assert_eq!(bars.groups[0].1, vec![0.5, 1.0, 0.25]);
+        assert_eq!(bars.groups[1].1, vec![1.0, 0.5, 0.25]);
+        assert_eq!(bars.groups[2].1, vec![0.25, 0.25, 0.25]);
+        assert_eq!(f.panels[1].series[2].y, vec![0.0, 0.5, 0.25]);
+        assert_eq!(f.columns, 2);
+    }
+
     #[test]
     fn a_cycle_figure_draws_the_directory_columns() {
         let pct = vec![0.0, 50.0, 100.0];
