@@ -324,3 +324,35 @@ def test_plot_without_matplotlib_says_so(monkeypatch: pytest.MonkeyPatch, ramp: 
     monkeypatch.setitem(sys.modules, "matplotlib.pyplot", None)
     with pytest.raises(ImportError, match=r"myostim\.plot needs matplotlib.*pip install matplotlib"):
         mplot.pattern(ramp)
+
+
+FIRMWARE_LOGS = REPO / "host-cli" / "tests" / "data" / "firmware"
+
+
+def test_a_converted_firmware_log_has_the_host_recordings_bytes(cli: Path, tmp_path: Path) -> None:
+    """`record convert-firmware` on a QEMU log and `pattern supervise --record` on the
+    same device bytes: read with the `mcap` package, the same schemas and the same
+    message bytes at the same log times."""
+    name = "clamped_triplets"
+    bins = tmp_path / f"{name}.bin"
+    run(cli, "pattern", "encode", GOLDEN / f"{name}.json",
+        "--limits", GOLDEN / f"{name}.limits.toml", "--out", bins)
+    host, fw = tmp_path / "host.mcap", tmp_path / "fw.mcap"
+    run(cli, "pattern", "supervise", bins, "--out", tmp_path / "p.csv", "--record", host)
+    run(cli, "record", "convert-firmware", FIRMWARE_LOGS / f"{name}.log",
+        "--pattern", bins, "--out", fw)
+    _, h = read_mcap(host)
+    _, f = read_mcap(fw)
+    assert sorted(h) == sorted(f) == ["/safety/events", "/stim/pulses"]
+    for topic in h:
+        assert len(f[topic]) == len(h[topic]) > 0
+        for (hs, hc, hm, _), (fs, fc, fm, _) in zip(h[topic], f[topic]):
+            assert (fs.name, fs.encoding, fs.data) == (hs.name, hs.encoding, hs.data)
+            assert fc.message_encoding == hc.message_encoding == "json"
+            assert (fm.log_time, fm.publish_time, fm.data) == (hm.log_time, hm.publish_time, hm.data)
+    info = myostim.recording_info(fw)
+    assert info["metadata"]["command"] == "record convert-firmware"
+    assert info["metadata"]["firmware_exit_status"] == "0"
+    # The pulses as numpy arrays: each phase's charge is width × amplitude.
+    p = myostim.read_recording(fw)["/stim/pulses"]
+    np.testing.assert_allclose(p["charge_nC"], p["phase_width_us"] * p["amplitude_mA"], rtol=1e-12)
