@@ -547,7 +547,7 @@ impl CoactFatigue {
     /// The cycles drawn as profiles: the first, the last, and the two nearest to a
     /// third and two thirds of the run (paper 3 Figs. 6–7: 0, 60, 120, 180 s).
     pub fn snapshot_cycles(&self) -> Vec<usize> {
-        let last = self.cycles - 1;
+        let last = self.cycles.saturating_sub(1);
         let mut out: Vec<usize> = [0.0, 1.0 / 3.0, 2.0 / 3.0, 1.0]
             .iter()
             .map(|f| ((f * last as f64).round() as usize).min(last))
@@ -724,7 +724,7 @@ pub fn coact_fatigue_figure(f: &CoactFatigue, title: &str) -> Figure {
             .map(<[f64]>::to_vec)
             .unwrap_or_default()
     };
-    let last = f.cycles - 1;
+    let last = f.cycles.saturating_sub(1);
     let at = |cycle: usize| format!("t = {:.0} s", cycle as f64 * f.period_s);
     for (k, j) in f.joints.iter().enumerate() {
         let mut series = Vec::new();
