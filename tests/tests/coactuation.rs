@@ -621,3 +621,99 @@ fn the_fast_path_agrees_with_clarabel_at_every_frame() {
         "{fast_frames} vs {fallback_solved}"
     );
 }
+
+/// CF4's largest normalised effort of an answer (dimensionless).
+fn cf4_effort(fd: &myostim_host::coactuation::FrameData, a: &[f64], to: &[f64]) -> f64 {
+    let m = a
+        .iter()
+        .zip(&fd.activation_weight)
+        .map(|(x, w)| w * x)
+        .fold(0.0, f64::max);
+    to.iter()
+        .zip(&fd.torque_weight)
+        .map(|(x, w)| w * x.abs())
+        .fold(m, f64::max)
+}
+
+#[test]
+fn the_cf4_fast_path_agrees_with_clarabel_at_every_frame() {
+    use myostim_host::coactuation::{frame_data, FrameSolver, FrameStatus};
+    // CF4 through the pair search (warm-started frame to frame) against Clarabel alone,
+    // frame by frame over the cycle: 15 and 43 muscles, both force models, with and
+    // without the assist constraint. Same status at every frame (the strict model's
+    // infeasible frames certified by the fast path's Farkas direction where it finds
+    // one); at solved frames the largest effort within 1e-7 of Clarabel's (absolute;
+    // the effort is in [0, 1]) and never above it beyond 1e-9 (Clarabel's gap).
+    let dir = data_dir();
+    let all = dir.join("extra_all_right_leg_muscles.csv");
+    let (mut cases, mut fast_solved, mut fast_infeasible, mut fallback) = (0usize, 0, 0, 0);
+    let mut pivots = 0u64;
+    let mut worst = 0.0f64;
+    for muscles in [None, Some(all.as_path())] {
+        let d = Dataset::load_csv_dir(&dir, muscles, None).unwrap();
+        let c = capacity(&d);
+        let spans: Vec<Vec<usize>> = (0..d.muscles.len())
+            .map(|j| {
+                (0..3)
+                    .filter(|&k| d.kinematics.moment_arm_m[j][k].iter().any(|r| *r != 0.0))
+                    .collect()
+            })
+            .collect();
+        for force_model in [ForceModel::Scaled, ForceModel::Strict] {
+            for assist in [true, false] {
+                let o = CoactOptions {
+                    cost: Cost::Cf4,
+                    force_model,
+                    assist,
+                    ..CoactOptions::default()
+                };
+                let mut fast = FrameSolver::new(spans.clone(), 3, true);
+                let mut reference = FrameSolver::new(spans.clone(), 3, true);
+                reference.set_fast_path(false);
+                for i in 0..d.frames() {
+                    let fd = frame_data(&d, &c, &o, i).unwrap();
+                    let x = fast.solve(&fd).unwrap();
+                    let y = reference.solve(&fd).unwrap();
+                    assert!(!y.fast);
+                    let at = format!(
+                        "{} muscles {force_model:?} assist {assist} frame {i}",
+                        d.muscles.len()
+                    );
+                    assert_eq!(x.status, y.status, "{at}");
+                    cases += 1;
+                    match (x.fast, x.status) {
+                        (true, FrameStatus::Solved) => {
+                            fast_solved += 1;
+                            pivots += u64::from(x.iterations);
+                        }
+                        (true, FrameStatus::Infeasible) => fast_infeasible += 1,
+                        _ => fallback += 1,
+                    }
+                    if !x.status.is_solved() {
+                        continue;
+                    }
+                    assert!(residual(&fd, &x.activation, &x.orthosis_nm) <= 1e-6, "{at}");
+                    let (sx, sy) = (
+                        cf4_effort(&fd, &x.activation, &x.orthosis_nm),
+                        cf4_effort(&fd, &y.activation, &y.orthosis_nm),
+                    );
+                    worst = worst.max((sx - sy).abs());
+                    assert!(
+                        (sx - sy).abs() <= 1e-7,
+                        "{at}: effort {sx} vs Clarabel {sy}"
+                    );
+                    assert!(sx <= sy + 1e-9, "{at}: effort {sx} > Clarabel's {sy}");
+                }
+            }
+        }
+    }
+    eprintln!(
+        "CF4: {cases} frames compared; fast path: {fast_solved} solved ({pivots} pivots), \
+         {fast_infeasible} certified infeasible; {fallback} to Clarabel; \
+         worst effort difference {worst:.2e}"
+    );
+    assert!(
+        fast_solved + fast_infeasible > 10 * fallback.max(1),
+        "{fast_solved} + {fast_infeasible} vs {fallback}"
+    );
+}

@@ -25,9 +25,11 @@
 //!   `c_j` is the force per unit activation: `f*_j` (scaled) or `F_active,j` (strict).
 //!   Each frame of CF1–CF3 is solved by a dual Newton method warm-started from the
 //!   previous frame (`dense`), with Clarabel ([`qp`]) as the reference and the fallback
-//!   whenever that does not certify the optimum; CF4 runs on Clarabel. A frame that
-//!   nothing can meet is reported as [`FrameStatus::Infeasible`] (Clarabel's
-//!   certificate), never relaxed.
+//!   whenever that does not certify the optimum; CF4 by an exact dual pair search
+//!   warm-started from the previous frame's optimal pair (`minimax`), Clarabel again the
+//!   fallback. A frame that nothing can meet is reported as [`FrameStatus::Infeasible`]
+//!   (a Farkas direction found by the fast path, or Clarabel's certificate), never
+//!   relaxed.
 //! * Fatigue ([`fatigue`]): the cycle repeated for a duration with the delivered
 //!   force per unit activation scaled by ψ(t) (exponential, paper 3 eq. 18, or
 //!   Riener-type driven by each muscle's own activation, eq. 19), the split recomputed
@@ -49,6 +51,7 @@ pub mod data;
 pub(crate) mod dense;
 pub mod fatigue;
 pub mod fes;
+pub(crate) mod minimax;
 pub mod output;
 pub mod qp;
 
@@ -377,7 +380,7 @@ pub struct CycleResult {
     pub max_effort: Vec<f64>,
     /// The largest |Σ r·F + To − T| over solved frames and joints (N·m).
     pub max_equality_residual_nm: f64,
-    /// Solver iterations summed over frames: Newton steps of the fast path (CF1–CF3) and
+    /// Solver iterations summed over frames: Newton steps (CF1–CF3) or pivots (CF4) of the fast paths and
     /// Clarabel's interior-point iterations where it ran.
     pub iterations: u64,
 }

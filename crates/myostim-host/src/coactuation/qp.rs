@@ -17,7 +17,10 @@
 //! CF1–CF3 first go through the fast path ([`super::dense`], a dual Newton method
 //! warm-started from the previous frame); Clarabel runs only when the fast path does not
 //! certify the optimum (an infeasible frame, a zero weight), and stays the reference
-//! ([`FrameSolver::set_fast_path`] turns the fast path off). CF4 always runs on Clarabel.
+//! ([`FrameSolver::set_fast_path`] turns the fast paths off). CF4 first goes through
+//! its own fast path ([`super::minimax`], an exact dual pair search warm-started from the
+//! previous frame's optimal pair), which also certifies infeasible frames by a Farkas
+//! direction; Clarabel runs when it certifies neither.
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
@@ -25,6 +28,7 @@ use clarabel::solver::{
 };
 
 use super::dense::{DualNewton, SeparableQp};
+use super::minimax::{MinimaxLp, Outcome, PairSearch};
 use crate::{Error, Result};
 
 /// The numbers of one frame's problem.
@@ -58,7 +62,9 @@ pub enum FrameStatus {
     /// Solved to Clarabel's reduced accuracy.
     AlmostSolved,
     /// No activations in [0, 1] and orthosis torques within their bounds meet the
-    /// torque equality (Clarabel certified primal infeasibility).
+    /// torque equality (certified: a Farkas direction from the fast path, along which
+    /// the bounded actuators fall short of the net moment by more than 1e-7 N·m, or
+    /// Clarabel's primal infeasibility certificate).
     Infeasible,
     /// The solver stopped without a solution or a certificate (iteration limit,
     /// numerical trouble).
@@ -102,11 +108,11 @@ pub struct FrameAnswer {
     pub activation: Vec<f64>,
     /// Orthosis torques (N·m, within bounds; NaN when not solved).
     pub orthosis_nm: Vec<f64>,
-    /// Solver iterations: Newton steps of the fast path, or Clarabel's interior-point
-    /// iterations (see [`FrameAnswer::fast`]).
+    /// Solver iterations: Newton steps (CF1–CF3) or pivots (CF4) of the fast path, or
+    /// Clarabel's interior-point iterations (see [`FrameAnswer::fast`]).
     pub iterations: u32,
-    /// Whether the fast path (dual Newton, CF1–CF3) certified this answer; false when
-    /// it came from Clarabel.
+    /// Whether a fast path (dual Newton for CF1–CF3, pair search for CF4) certified
+    /// this answer; false when it came from Clarabel.
     pub fast: bool,
 }
 
@@ -137,6 +143,9 @@ pub struct FrameSolver {
     f_lower: Vec<f64>,
     f_upper: Vec<f64>,
     f_x: Vec<f64>,
+    /// The fast path for CF4 and its effort weights.
+    pairs: PairSearch,
+    f_w: Vec<f64>,
 }
 
 impl std::fmt::Debug for FrameSolver {
@@ -240,29 +249,29 @@ impl FrameSolver {
             p_colptr,
             p_rowval,
             fast: DualNewton::new(nj),
-            use_fast: !minimax,
+            use_fast: true,
             f_h: vec![0.0; nm + nj],
             f_cols: vec![0.0; (nm + nj) * nj],
             f_b: vec![0.0; nj],
             f_lower: vec![0.0; nm + nj],
             f_upper: vec![0.0; nm + nj],
             f_x: vec![0.0; nm + nj],
+            pairs: PairSearch::new(),
+            f_w: vec![0.0; nm + nj],
         }
     }
 
-    /// Uses the fast path for CF1–CF3 (`true`, the default) or Clarabel alone (`false`,
-    /// the reference). No effect for CF4, which always runs on Clarabel.
+    /// Uses the fast paths (`true`, the default: the dual Newton method for CF1–CF3,
+    /// the pair search for CF4) or Clarabel alone (`false`, the reference).
     pub fn set_fast_path(&mut self, on: bool) {
-        self.use_fast = on && !self.minimax;
+        self.use_fast = on;
     }
 
-    /// The fast path on frame `d`: the activations and orthosis torques (before the
-    /// equality projection) in `f_x`, and the Newton steps, or `None` if not certified.
-    fn solve_fast(&mut self, d: &FrameData) -> Option<u32> {
+    /// The dense data shared by both fast paths: columns, right-hand side, bounds.
+    fn fill_dense(&mut self, d: &FrameData) {
         let (nm, nj) = (self.n_muscles, self.n_joints);
         for j in 0..nm {
             let c = d.force_per_activation_n[j];
-            self.f_h[j] = 2.0 * d.activation_weight[j];
             for k in 0..nj {
                 self.f_cols[j * nj + k] = d.arm_m[j][k] * c;
             }
@@ -271,7 +280,6 @@ impl FrameSolver {
         }
         for k in 0..nj {
             let i = nm + k;
-            self.f_h[i] = 2.0 * d.torque_weight[k];
             for r in 0..nj {
                 self.f_cols[i * nj + r] = if r == k { 1.0 } else { 0.0 };
             }
@@ -281,6 +289,20 @@ impl FrameSolver {
             let passive: f64 = (0..nm).map(|j| d.arm_m[j][k] * d.passive_n[j]).sum();
             self.f_b[k] = d.moment_nm[k] - passive;
         }
+    }
+
+    /// The CF1–CF3 fast path on frame `d`: the activations and orthosis torques (before
+    /// the equality projection) in `f_x`, and the Newton steps, or `None` if not
+    /// certified.
+    fn solve_fast(&mut self, d: &FrameData) -> Option<u32> {
+        let (nm, nj) = (self.n_muscles, self.n_joints);
+        self.fill_dense(d);
+        for j in 0..nm {
+            self.f_h[j] = 2.0 * d.activation_weight[j];
+        }
+        for k in 0..nj {
+            self.f_h[nm + k] = 2.0 * d.torque_weight[k];
+        }
         let qp = SeparableQp {
             h: &self.f_h,
             cols: &self.f_cols,
@@ -289,6 +311,25 @@ impl FrameSolver {
             upper: &self.f_upper,
         };
         self.fast.solve(&qp, &mut self.f_x)
+    }
+
+    /// The CF4 fast path on frame `d` (the point in `f_x`).
+    fn solve_fast_minimax(&mut self, d: &FrameData) -> Outcome {
+        let (nm, nj) = (self.n_muscles, self.n_joints);
+        if nj != 3 {
+            return Outcome::Unknown;
+        }
+        self.fill_dense(d);
+        self.f_w[..nm].copy_from_slice(&d.activation_weight);
+        self.f_w[nm..].copy_from_slice(&d.torque_weight);
+        let lp = MinimaxLp {
+            cols: &self.f_cols,
+            b: &self.f_b,
+            lower: &self.f_lower,
+            upper: &self.f_upper,
+            weight: &self.f_w,
+        };
+        self.pairs.solve(&lp, &mut self.f_x)
     }
 
     /// Fills the work buffers from a frame, in the structure's order.
@@ -371,7 +412,30 @@ impl FrameSolver {
                 }
             }
         }
-        if self.use_fast {
+        if self.use_fast && self.minimax {
+            match self.solve_fast_minimax(d) {
+                Outcome::Optimal { pivots, .. } => {
+                    let activation: Vec<f64> = self.f_x[..nm].to_vec();
+                    return Ok(FrameAnswer {
+                        status: FrameStatus::Solved,
+                        orthosis_nm: project_orthosis(d, &activation),
+                        activation,
+                        iterations: pivots,
+                        fast: true,
+                    });
+                }
+                Outcome::Infeasible { pivots } => {
+                    return Ok(FrameAnswer {
+                        status: FrameStatus::Infeasible,
+                        activation: vec![f64::NAN; nm],
+                        orthosis_nm: vec![f64::NAN; nj],
+                        iterations: pivots,
+                        fast: true,
+                    });
+                }
+                Outcome::Unknown => {}
+            }
+        } else if self.use_fast {
             if let Some(steps) = self.solve_fast(d) {
                 let activation: Vec<f64> = self.f_x[..nm].to_vec();
                 return Ok(FrameAnswer {
