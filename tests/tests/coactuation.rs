@@ -532,6 +532,7 @@ fn the_fast_path_agrees_with_clarabel_at_every_frame() {
     let dir = data_dir();
     let all = dir.join("extra_all_right_leg_muscles.csv");
     let mut fast_frames = 0usize;
+    let mut fast_infeasible = 0usize;
     let mut fallback_solved = 0usize;
     let mut cases = 0usize;
     let (mut worst_cost, mut worst_a, mut worst_to) = (0.0f64, 0.0f64, 0.0f64);
@@ -570,6 +571,9 @@ fn the_fast_path_agrees_with_clarabel_at_every_frame() {
                         assert_eq!(x.status, y.status, "{at}");
                         cases += 1;
                         if !x.status.is_solved() {
+                            if x.fast {
+                                fast_infeasible += 1;
+                            }
                             continue;
                         }
                         if x.fast {
@@ -611,7 +615,8 @@ fn the_fast_path_agrees_with_clarabel_at_every_frame() {
         }
     }
     eprintln!(
-        "{cases} frames compared; {fast_frames} solved by the fast path, {fallback_solved} by the fallback; \
+        "{cases} frames compared; {fast_frames} solved by the fast path, {fallback_solved} by the fallback, \
+         {fast_infeasible} certified infeasible by the fast path (Farkas direction); \
          worst relative cost difference {worst_cost:.2e}, activation {worst_a:.2e}, torque {worst_to:.2e} N·m"
     );
     // The fast path carries the solved frames of the scaled model: it must not be

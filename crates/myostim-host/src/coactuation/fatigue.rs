@@ -180,6 +180,18 @@ pub fn solve_fatigue(
     opts: &CoactOptions,
     fatigue: &FatigueOptions,
 ) -> Result<FatigueRun> {
+    run(data, cap, opts, fatigue, true)
+}
+
+/// [`solve_fatigue`] with the fast paths on or off (off: Clarabel at every frame, the
+/// reference).
+fn run(
+    data: &Dataset,
+    cap: &Capacity,
+    opts: &CoactOptions,
+    fatigue: &FatigueOptions,
+    fast: bool,
+) -> Result<FatigueRun> {
     match fatigue.model {
         FatigueModel::Exponential(m) => m
             .validate()
@@ -207,6 +219,7 @@ pub fn solve_fatigue(
     let nm = data.muscles.len();
     let nj = data.joints.len();
     let mut solver = p.solver();
+    solver.set_fast_path(fast);
     let mut fill = Filler::new(nm, nj, total);
     let mut psi_hist = vec![vec![0.0; total]; nm];
     let mut t_hist = Vec::with_capacity(total);
@@ -261,4 +274,73 @@ pub fn solve_fatigue(
         muscle_torque_nm: fill.muscle_torque,
         max_equality_residual_nm: fill.residual,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::coactuation::capacity;
+
+    /// The exponential run's infeasible frames (from 40.2 s on, around push-off) are
+    /// decided by the fast paths (dual Newton, then the pair search's Farkas direction)
+    /// exactly as Clarabel decides them: the same status at every frame of a 60 s run
+    /// (49 cycles), CF1 and CF4; at solved frames CF1's activations to 2e-4 and CF4's
+    /// largest effort to 1e-7 (CF4's activations are not unique).
+    #[test]
+    fn the_fast_paths_decide_the_fatigued_frames_as_clarabel_does() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/gait2392_walk");
+        let d = Dataset::load_csv_dir(&dir, None, None).unwrap();
+        let c = capacity(&d);
+        let f = FatigueOptions {
+            model: FatigueModel::parse("exponential").unwrap(),
+            duration_s: 60.0,
+        };
+        for cost in [super::super::Cost::Cf1, super::super::Cost::Cf4] {
+            let o = CoactOptions {
+                cost,
+                ..CoactOptions::default()
+            };
+            let x = run(&d, &c, &o, &f, true).unwrap();
+            let y = run(&d, &c, &o, &f, false).unwrap();
+            let infeasible = y
+                .status
+                .iter()
+                .filter(|s| **s == FrameStatus::Infeasible)
+                .count();
+            assert!(infeasible > 10, "{cost:?}: {infeasible} infeasible frames");
+            let cmax: Vec<f64> = c
+                .max_force_n
+                .iter()
+                .map(|f| f.iter().copied().fold(0.0, f64::max))
+                .collect();
+            let effort = |r: &FatigueRun, g: usize| {
+                let i = g % r.frames_per_cycle;
+                let m = (0..cmax.len())
+                    .map(|j| r.activation[j][g] * c.max_force_n[j][i] / cmax[j])
+                    .fold(0.0, f64::max);
+                (0..3)
+                    .map(|k| r.orthosis_nm[k][g].abs() / 80.0)
+                    .fold(m, f64::max)
+            };
+            let mut worst = 0.0f64;
+            for g in 0..y.status.len() {
+                assert_eq!(x.status[g], y.status[g], "{cost:?} frame {g}");
+                if y.status[g].is_solved() && cost == super::super::Cost::Cf4 {
+                    let e = (effort(&x, g) - effort(&y, g)).abs();
+                    worst = worst.max(e);
+                    assert!(e <= 1e-7, "{cost:?} frame {g}: effort differs by {e:e}");
+                } else if y.status[g].is_solved() {
+                    for j in 0..x.activation.len() {
+                        let e = (x.activation[j][g] - y.activation[j][g]).abs();
+                        worst = worst.max(e);
+                        assert!(e <= 2e-4, "{cost:?} frame {g} muscle {j}: {e:e}");
+                    }
+                }
+            }
+            eprintln!(
+                "{cost:?}: {infeasible} infeasible frames of {}; largest difference {worst:.1e}",
+                y.status.len()
+            );
+        }
+    }
 }

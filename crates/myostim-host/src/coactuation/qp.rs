@@ -146,6 +146,9 @@ pub struct FrameSolver {
     /// The fast path for CF4 and its effort weights.
     pairs: PairSearch,
     f_w: Vec<f64>,
+    /// The pair search on CF1–CF3 frames the dual Newton method does not certify:
+    /// it decides whether the frame is infeasible.
+    farkas: PairSearch,
 }
 
 impl std::fmt::Debug for FrameSolver {
@@ -258,6 +261,7 @@ impl FrameSolver {
             f_x: vec![0.0; nm + nj],
             pairs: PairSearch::new(),
             f_w: vec![0.0; nm + nj],
+            farkas: PairSearch::new(),
         }
     }
 
@@ -311,6 +315,35 @@ impl FrameSolver {
             upper: &self.f_upper,
         };
         self.fast.solve(&qp, &mut self.f_x)
+    }
+
+    /// After the dual Newton method failed on the frame whose dense data `fill_dense`
+    /// left: whether the pair search finds a Farkas direction, i.e. no activations and
+    /// orthosis torques within their bounds meet the torque equality. The feasible set
+    /// does not depend on the cost, so the search runs CF4's LP with each variable's
+    /// effort relative to its range (any positive weights would do).
+    fn farkas_infeasible(&mut self) -> bool {
+        if self.n_joints != 3 {
+            return false;
+        }
+        for (w, (l, u)) in self
+            .f_w
+            .iter_mut()
+            .zip(self.f_lower.iter().zip(self.f_upper.iter()))
+        {
+            *w = if u > l { 1.0 / (u - l) } else { 0.0 };
+        }
+        let lp = MinimaxLp {
+            cols: &self.f_cols,
+            b: &self.f_b,
+            lower: &self.f_lower,
+            upper: &self.f_upper,
+            weight: &self.f_w,
+        };
+        matches!(
+            self.farkas.solve(&lp, &mut self.f_x),
+            Outcome::Infeasible { .. }
+        )
     }
 
     /// The CF4 fast path on frame `d` (the point in `f_x`).
@@ -436,7 +469,17 @@ impl FrameSolver {
                 Outcome::Unknown => {}
             }
         } else if self.use_fast {
-            if let Some(steps) = self.solve_fast(d) {
+            let solved = self.solve_fast(d);
+            if solved.is_none() && self.farkas_infeasible() {
+                return Ok(FrameAnswer {
+                    status: FrameStatus::Infeasible,
+                    activation: vec![f64::NAN; nm],
+                    orthosis_nm: vec![f64::NAN; nj],
+                    iterations: crate::coactuation::dense::MAX_NEWTON,
+                    fast: true,
+                });
+            }
+            if let Some(steps) = solved {
                 let activation: Vec<f64> = self.f_x[..nm].to_vec();
                 return Ok(FrameAnswer {
                     status: FrameStatus::Solved,
