@@ -1,9 +1,14 @@
 """Per-frame baselines for one gait cycle of the co-actuation problem (paper 3).
 
-For each frame the QP data come from ``myostim.coactuation_frame`` (not timed); then
-every frame's QP is solved by scipy SLSQP and by quadprog, and the wall time for the
-whole cycle (101 frames) is the median of ``--repeats`` runs. The answers are checked
-against myostim's (objective within 1e-6 relative), so a baseline that fails is seen.
+For each frame the problem data come from ``myostim.coactuation_frame`` (not timed);
+then every frame's QP (CF1–CF3) is solved by scipy SLSQP and by quadprog, and every
+frame's LP (CF4, epigraph form) by scipy's ``linprog`` with HiGHS (dual simplex), and
+the wall time for the whole cycle (101 frames) is the median of ``--repeats`` runs.
+The answers are checked against myostim's (the script prints the largest relative
+objective difference; for CF4 the largest absolute difference of the largest effort),
+so a baseline that fails is seen. ``myostim`` is timed in the same run with the same
+wall clock (``myostim.coactuate`` per cycle, including its input loading and step 1,
+so it is an upper bound on the criterion figure).
 
 Usage: coactuation_baseline.py [--repeats 5] [--muscles 15|43]
 """
@@ -17,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 import quadprog
-from scipy.optimize import minimize
+from scipy.optimize import linprog, minimize
 
 import myostim
 
@@ -68,6 +73,29 @@ def qp(p: dict) -> float:
     return float(0.5 * x @ g @ x)
 
 
+def highs(p: dict) -> float:
+    # CF4 in epigraph form, x = [a, To, s]: min s s.t. w_j·a_j ≤ s, ±To_k/To,max,k ≤ s,
+    # Σ_j r_jk·c_j·a_j + To_k = T_k − Σ_j r_jk·p_j; a ∈ [0, 1], To within its bounds.
+    r, c, pas = p["moment_arm_m"], p["force_per_activation_N"], p["passive_N"]
+    w, wt, t = p["activation_weight"], p["torque_weight"], p["moment_Nm"]
+    nm, nj = len(c), len(t)
+    n = nm + nj + 1
+    a_ub = np.zeros((nm + 2 * nj, n))
+    a_ub[np.arange(nm), np.arange(nm)] = w
+    a_ub[nm + np.arange(nj), nm + np.arange(nj)] = wt
+    a_ub[nm + nj + np.arange(nj), nm + np.arange(nj)] = -wt
+    a_ub[:, -1] = -1.0
+    a_eq = np.hstack([r.T * c, np.eye(nj), np.zeros((nj, 1))])
+    cvec = np.zeros(n)
+    cvec[-1] = 1.0
+    bounds = [(0.0, 1.0)] * nm + list(zip(p["orthosis_lower_Nm"], p["orthosis_upper_Nm"])) + [
+        (0.0, None)
+    ]
+    res = linprog(cvec, A_ub=a_ub, b_ub=np.zeros(nm + 2 * nj), A_eq=a_eq, b_eq=t - r.T @ pas,
+                  bounds=bounds, method="highs-ds")
+    return float(res.fun) if res.status == 0 else float("nan")
+
+
 def timed(fn, data: list[dict], repeats: int) -> tuple[float, list[float]]:
     times = []
     out: list[float] = []
@@ -98,6 +126,15 @@ def main() -> None:
             t, vals = timed(fn, data, args.repeats)
             diff = max(abs(v - o) / max(abs(o), 1e-12) for v, o in zip(vals, obj))
             print(f"{cost},{name},{t * 1e3:.3f},{diff:.2e}")
+        t, _ = timed(lambda m: myostim.coactuate(DATA, cost=cost, muscles=m), [mfile], args.repeats)
+        print(f"{cost},myostim.coactuate,{t * 1e3:.3f},0")
+    data = frames("cf4", mfile)
+    ref = myostim.coactuate(DATA, cost="cf4", muscles=mfile)["max_effort"]
+    t, vals = timed(highs, data, args.repeats)
+    diff = max(abs(v - o) for v, o in zip(vals, ref))
+    print(f"cf4,linprog_highs_ds,{t * 1e3:.3f},{diff:.2e} (absolute, largest effort)")
+    t, _ = timed(lambda m: myostim.coactuate(DATA, cost="cf4", muscles=m), [mfile], args.repeats)
+    print(f"cf4,myostim.coactuate,{t * 1e3:.3f},0")
 
 
 if __name__ == "__main__":

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Baselines of the co-actuation benchmark: scipy's SLSQP (the analogue of the fmincon
-# paper 3 used) and quadprog (a dense Goldfarb–Idnani QP solver) called from Python on
-# every frame of one gait cycle, on the same QPs myostim solves. Installs what it needs
+# paper 3 used) and quadprog (a dense Goldfarb–Idnani QP solver) for CF1–CF3, and scipy's
+# linprog with HiGHS's dual simplex for CF4's LP, called from Python on every frame of
+# one gait cycle, on the same problems myostim solves. Installs what it needs
 # into benches/python/.venv (numpy, scipy, quadprog, maturin, and myostim's wheel, which
 # gives each frame's problem data), then runs coactuation_baseline.py.
 #

@@ -77,9 +77,8 @@ def test_quadratic_optimum_matches_slsqp(runs, cost, frame):
     np.testing.assert_allclose(to, to_ref, atol=1e-3)
 
 
-@pytest.mark.parametrize("frame", FRAMES)
-def test_cf4_optimum_matches_highs(runs, frame):
-    p = myostim.coactuation_frame(DATA, frame, cost="cf4")
+def highs_cf4(p: dict):
+    """CF4's LP for one frame by HiGHS (scipy linprog), independently of myostim's solvers."""
     r, c, pas = p["moment_arm_m"], p["force_per_activation_N"], p["passive_N"]
     w, wt, t = p["activation_weight"], p["torque_weight"], p["moment_Nm"]
     nm, nj = len(c), len(t)
@@ -99,10 +98,28 @@ def test_cf4_optimum_matches_highs(runs, frame):
     a_eq = np.hstack([r.T * c, np.eye(nj), np.zeros((nj, 1))])
     b_eq = t - r.T @ pas
     bounds = [(0.0, 1.0)] * nm + list(zip(p["orthosis_lower_Nm"], p["orthosis_upper_Nm"])) + [(0, None)]
-    res = linprog(cvec, A_ub=np.array(rows), b_ub=np.zeros(len(rows)), A_eq=a_eq, b_eq=b_eq,
-                  bounds=bounds, method="highs")
-    assert res.status == 0, res.message
-    assert runs["cf4"]["max_effort"][frame] == pytest.approx(res.fun, abs=1e-7)
+    return linprog(cvec, A_ub=np.array(rows), b_ub=np.zeros(len(rows)), A_eq=a_eq, b_eq=b_eq,
+                   bounds=bounds, method="highs")
+
+
+@pytest.mark.parametrize("muscles", ["15", "43"])
+@pytest.mark.parametrize("assist", [True, False])
+@pytest.mark.parametrize("force_model", ["scaled", "strict"])
+def test_cf4_optimum_matches_highs_at_every_frame(muscles, assist, force_model):
+    # myostim's CF4 (its pair search, Clarabel as fallback) against HiGHS on every frame
+    # of the cycle: the same frames infeasible (HiGHS status 2), the largest effort
+    # within 1e-7 (absolute; the effort is in [0, 1]) at the others.
+    mfile = DATA / "extra_all_right_leg_muscles.csv" if muscles == "43" else None
+    kw = dict(cost="cf4", muscles=mfile, assist=assist, force_model=force_model)
+    run = myostim.coactuate(DATA, **kw)
+    for frame in range(101):
+        res = highs_cf4(myostim.coactuation_frame(DATA, frame, **kw))
+        if run["status"][frame] == 2:
+            assert res.status == 2, (frame, res.message)
+            continue
+        assert run["status"][frame] == 0, frame
+        assert res.status == 0, (frame, res.message)
+        assert run["max_effort"][frame] == pytest.approx(res.fun, abs=1e-7), frame
 
 
 def test_every_frame_meets_the_equality_and_bounds(runs):
