@@ -722,3 +722,75 @@ fn the_cf4_fast_path_agrees_with_clarabel_at_every_frame() {
         "{fast_solved} + {fast_infeasible} vs {fallback}"
     );
 }
+
+#[test]
+fn riener_fatigue_is_slower_than_the_exponential_law_here_and_why() {
+    // Paper 3 (§3) reports that Riener's law (eq. 19) "presents a sharp decline in the
+    // first 50 s", faster than the exponential law (eq. 18). On this dataset the model
+    // shows the opposite, and this test pins down why (docs/coactuation.md, "Fatigue").
+    use myostim_core::fatigue::{ExponentialFatigue, RienerFatigue};
+    let (d, c) = load();
+    let run = |name: &str| {
+        solve_fatigue(
+            &d,
+            &c,
+            &opts(Cost::Cf1),
+            &FatigueOptions {
+                model: FatigueModel::parse(name).unwrap(),
+                duration_s: 50.0,
+            },
+        )
+        .unwrap()
+    };
+    let (e, r) = (run("exponential"), run("riener"));
+    let (se, sr) = (e.summary(), r.summary());
+    let last = e.cycles - 1;
+    // 1. Over the first 50 s the orthosis share grows more under the exponential law at
+    //    every joint, and every muscle keeps more capacity under Riener's.
+    for k in 0..3 {
+        let ge = se.orthosis_share[k][last] - se.orthosis_share[k][0];
+        let gr = sr.orthosis_share[k][last] - sr.orthosis_share[k][0];
+        assert!(
+            ge > gr,
+            "joint {k}: share gain exponential {ge} vs Riener {gr}"
+        );
+    }
+    let n = e.t_s.len();
+    for j in 0..e.psi.len() {
+        assert!(r.psi[j][n - 1] > e.psi[j][n - 1], "muscle {j}");
+    }
+    // 2. Why: Riener's law is driven by each muscle's own activation, and these are
+    //    low. Its initial rate, (1 − ψmin)·a/Tfat, beats the exponential law's
+    //    C1·e^(−C2) only above a* = Tfat·C1·e^(−C2)/(1 − ψmin) = 0.556; the most active
+    //    muscle (medial gastrocnemius) averages 0.244 over the first cycle.
+    let rf = RienerFatigue::<f64>::default();
+    let ef = ExponentialFatigue::<f64>::default();
+    let a_star = rf.t_fat * ef.c1 * (-ef.c2).exp() / (1.0 - rf.psi_min);
+    assert!((a_star - 0.5556).abs() < 1e-4, "{a_star}");
+    let fpc = r.frames_per_cycle;
+    let first: Vec<f64> = r.activation.iter().map(|a| mean(&a[..fpc])).collect();
+    let most = (0..first.len())
+        .max_by(|&a, &b| first[a].total_cmp(&first[b]))
+        .unwrap();
+    assert_eq!(r.muscles[most], "med_gas_r");
+    assert!(
+        (first[most] - 0.244).abs() < 0.005,
+        "most active {}",
+        first[most]
+    );
+    assert!(first[most] < a_star);
+    // The threshold is the right one: held at a* ± 5 % for 0.1 s, Riener's law falls
+    // faster / slower than the exponential one does over its first 0.1 s.
+    let drop_e = ef.psi(0.0) - ef.psi(0.1);
+    for (f, faster) in [(1.05, true), (0.95, false)] {
+        let drop_r = 1.0 - rf.step(1.0, f * a_star, 0.1);
+        assert_eq!(drop_r > drop_e, faster, "a = {}", f * a_star);
+    }
+    // 3. Level, not rate: ψ_exp starts at e^(−C2) + C3 = 0.941 and is 0.473 at 50 s;
+    //    Riener's ψ held at a constant a is below that at 50 s only for a ≥ 0.767. The
+    //    medial gastrocnemius ends the 50 s at ψ = 0.80 (0.808 for its mean 0.244 held).
+    let psi50 = |a: f64| rf.step(1.0, a, 50.0);
+    assert!(psi50(0.77) < ef.psi(50.0) && psi50(0.76) > ef.psi(50.0));
+    let end = r.psi[most][n - 1];
+    assert!((end - psi50(first[most])).abs() < 0.02, "{end}");
+}
