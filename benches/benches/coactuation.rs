@@ -1,8 +1,8 @@
 //! Hybrid-orthosis co-actuation (paper 3) on data/gait2392_walk: one gait cycle
 //! (101 frames) for CF1–CF4 with the 15 muscles + 3 orthosis torques and with all 43
 //! right-leg muscles, step 1 (the capacity), and the 180 s fatigue run (146 cycles).
-//! The baselines (scipy SLSQP and quadprog per frame) are
-//! `benches/python/coactuation_baseline.sh`.
+//! The baselines (scipy SLSQP and quadprog per frame for CF1–CF3, scipy linprog with
+//! HiGHS per frame for CF4) are `benches/python/coactuation_baseline.sh`.
 //!
 //! Run: `cargo bench -p myostim-benches --bench coactuation`.
 

@@ -570,6 +570,41 @@ mod tests {
         }
     }
 
+    /// A degenerate optimum, as single-joint muscles make it: x0 and x1 (parallel
+    /// columns e0 and 2·e0) carry the first row, x0 + 2·x1 = 1.5, so s* = 0.5 with
+    /// x0 = x1 = 0.5; λ* = e0, and three columns (e1, e2, e1 + e2) are normal to it, so
+    /// the rest is shared among them by `recover`: x2 + x4 = 0.2, x3 + x4 = 0.2.
+    #[test]
+    fn a_degenerate_pair_is_recovered() {
+        let cols = [
+            1.0, 0.0, 0.0, //
+            2.0, 0.0, 0.0, //
+            0.0, 1.0, 0.0, //
+            0.0, 0.0, 1.0, //
+            0.0, 1.0, 1.0,
+        ];
+        let lp = MinimaxLp {
+            cols: &cols,
+            b: &[1.5, 0.2, 0.2],
+            lower: &[-1.0; 5],
+            upper: &[1.0; 5],
+            weight: &[1.0; 5],
+        };
+        let mut x = [0.0; 5];
+        let out = PairSearch::new().solve(&lp, &mut x);
+        let Outcome::Optimal { s, .. } = out else {
+            panic!("{out:?}");
+        };
+        assert!((s - 0.5).abs() < 1e-12, "{s}");
+        assert!(
+            (x[0] - 0.5).abs() < 1e-12 && (x[1] - 0.5).abs() < 1e-12,
+            "{x:?}"
+        );
+        assert!((x[2] + x[4] - 0.2).abs() < 1e-10, "{x:?}");
+        assert!((x[3] + x[4] - 0.2).abs() < 1e-10, "{x:?}");
+        assert!(x.iter().all(|v| v.abs() <= s + 1e-12), "{x:?}");
+    }
+
     /// x0 = 3 with x0 ∈ [0, 1]: certified infeasible.
     #[test]
     fn an_infeasible_problem_is_certified() {

@@ -380,8 +380,8 @@ pub struct CycleResult {
     pub max_effort: Vec<f64>,
     /// The largest |Σ r·F + To − T| over solved frames and joints (N·m).
     pub max_equality_residual_nm: f64,
-    /// Solver iterations summed over frames: Newton steps (CF1–CF3) or pivots (CF4) of the fast paths and
-    /// Clarabel's interior-point iterations where it ran.
+    /// Solver iterations summed over frames: Newton steps (CF1–CF3) or pivots (CF4) of
+    /// the fast paths, and Clarabel's interior-point iterations where it ran.
     pub iterations: u64,
 }
 
