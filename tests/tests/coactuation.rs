@@ -532,6 +532,7 @@ fn the_fast_path_agrees_with_clarabel_at_every_frame() {
     let dir = data_dir();
     let all = dir.join("extra_all_right_leg_muscles.csv");
     let mut fast_frames = 0usize;
+    let mut fast_infeasible = 0usize;
     let mut fallback_solved = 0usize;
     let mut cases = 0usize;
     let (mut worst_cost, mut worst_a, mut worst_to) = (0.0f64, 0.0f64, 0.0f64);
@@ -570,6 +571,9 @@ fn the_fast_path_agrees_with_clarabel_at_every_frame() {
                         assert_eq!(x.status, y.status, "{at}");
                         cases += 1;
                         if !x.status.is_solved() {
+                            if x.fast {
+                                fast_infeasible += 1;
+                            }
                             continue;
                         }
                         if x.fast {
@@ -611,7 +615,8 @@ fn the_fast_path_agrees_with_clarabel_at_every_frame() {
         }
     }
     eprintln!(
-        "{cases} frames compared; {fast_frames} solved by the fast path, {fallback_solved} by the fallback; \
+        "{cases} frames compared; {fast_frames} solved by the fast path, {fallback_solved} by the fallback, \
+         {fast_infeasible} certified infeasible by the fast path (Farkas direction); \
          worst relative cost difference {worst_cost:.2e}, activation {worst_a:.2e}, torque {worst_to:.2e} N·m"
     );
     // The fast path carries the solved frames of the scaled model: it must not be
@@ -620,4 +625,172 @@ fn the_fast_path_agrees_with_clarabel_at_every_frame() {
         fast_frames > 10 * fallback_solved.max(1),
         "{fast_frames} vs {fallback_solved}"
     );
+}
+
+/// CF4's largest normalised effort of an answer (dimensionless).
+fn cf4_effort(fd: &myostim_host::coactuation::FrameData, a: &[f64], to: &[f64]) -> f64 {
+    let m = a
+        .iter()
+        .zip(&fd.activation_weight)
+        .map(|(x, w)| w * x)
+        .fold(0.0, f64::max);
+    to.iter()
+        .zip(&fd.torque_weight)
+        .map(|(x, w)| w * x.abs())
+        .fold(m, f64::max)
+}
+
+#[test]
+fn the_cf4_fast_path_agrees_with_clarabel_at_every_frame() {
+    use myostim_host::coactuation::{frame_data, FrameSolver, FrameStatus};
+    // CF4 through the pair search (warm-started frame to frame) against Clarabel alone,
+    // frame by frame over the cycle: 15 and 43 muscles, both force models, with and
+    // without the assist constraint. Same status at every frame (the strict model's
+    // infeasible frames certified by the fast path's Farkas direction where it finds
+    // one); at solved frames the largest effort within 1e-7 of Clarabel's (absolute;
+    // the effort is in [0, 1]) and never above it beyond 1e-9 (Clarabel's gap).
+    let dir = data_dir();
+    let all = dir.join("extra_all_right_leg_muscles.csv");
+    let (mut cases, mut fast_solved, mut fast_infeasible, mut fallback) = (0usize, 0, 0, 0);
+    let mut pivots = 0u64;
+    let mut worst = 0.0f64;
+    for muscles in [None, Some(all.as_path())] {
+        let d = Dataset::load_csv_dir(&dir, muscles, None).unwrap();
+        let c = capacity(&d);
+        let spans: Vec<Vec<usize>> = (0..d.muscles.len())
+            .map(|j| {
+                (0..3)
+                    .filter(|&k| d.kinematics.moment_arm_m[j][k].iter().any(|r| *r != 0.0))
+                    .collect()
+            })
+            .collect();
+        for force_model in [ForceModel::Scaled, ForceModel::Strict] {
+            for assist in [true, false] {
+                let o = CoactOptions {
+                    cost: Cost::Cf4,
+                    force_model,
+                    assist,
+                    ..CoactOptions::default()
+                };
+                let mut fast = FrameSolver::new(spans.clone(), 3, true);
+                let mut reference = FrameSolver::new(spans.clone(), 3, true);
+                reference.set_fast_path(false);
+                for i in 0..d.frames() {
+                    let fd = frame_data(&d, &c, &o, i).unwrap();
+                    let x = fast.solve(&fd).unwrap();
+                    let y = reference.solve(&fd).unwrap();
+                    assert!(!y.fast);
+                    let at = format!(
+                        "{} muscles {force_model:?} assist {assist} frame {i}",
+                        d.muscles.len()
+                    );
+                    assert_eq!(x.status, y.status, "{at}");
+                    cases += 1;
+                    match (x.fast, x.status) {
+                        (true, FrameStatus::Solved) => {
+                            fast_solved += 1;
+                            pivots += u64::from(x.iterations);
+                        }
+                        (true, FrameStatus::Infeasible) => fast_infeasible += 1,
+                        _ => fallback += 1,
+                    }
+                    if !x.status.is_solved() {
+                        continue;
+                    }
+                    assert!(residual(&fd, &x.activation, &x.orthosis_nm) <= 1e-6, "{at}");
+                    let (sx, sy) = (
+                        cf4_effort(&fd, &x.activation, &x.orthosis_nm),
+                        cf4_effort(&fd, &y.activation, &y.orthosis_nm),
+                    );
+                    worst = worst.max((sx - sy).abs());
+                    assert!(
+                        (sx - sy).abs() <= 1e-7,
+                        "{at}: effort {sx} vs Clarabel {sy}"
+                    );
+                    assert!(sx <= sy + 1e-9, "{at}: effort {sx} > Clarabel's {sy}");
+                }
+            }
+        }
+    }
+    eprintln!(
+        "CF4: {cases} frames compared; fast path: {fast_solved} solved ({pivots} pivots), \
+         {fast_infeasible} certified infeasible; {fallback} to Clarabel; \
+         worst effort difference {worst:.2e}"
+    );
+    assert!(
+        fast_solved + fast_infeasible > 10 * fallback.max(1),
+        "{fast_solved} + {fast_infeasible} vs {fallback}"
+    );
+}
+
+#[test]
+fn riener_fatigue_is_slower_than_the_exponential_law_here_and_why() {
+    // Paper 3 (§3) reports that Riener's law (eq. 19) "presents a sharp decline in the
+    // first 50 s", faster than the exponential law (eq. 18). On this dataset the model
+    // shows the opposite, and this test pins down why (docs/coactuation.md, "Fatigue").
+    use myostim_core::fatigue::{ExponentialFatigue, RienerFatigue};
+    let (d, c) = load();
+    let run = |name: &str| {
+        solve_fatigue(
+            &d,
+            &c,
+            &opts(Cost::Cf1),
+            &FatigueOptions {
+                model: FatigueModel::parse(name).unwrap(),
+                duration_s: 50.0,
+            },
+        )
+        .unwrap()
+    };
+    let (e, r) = (run("exponential"), run("riener"));
+    let (se, sr) = (e.summary(), r.summary());
+    let last = e.cycles - 1;
+    // 1. Over the first 50 s the orthosis share grows more under the exponential law at
+    //    every joint, and every muscle keeps more capacity under Riener's.
+    for k in 0..3 {
+        let ge = se.orthosis_share[k][last] - se.orthosis_share[k][0];
+        let gr = sr.orthosis_share[k][last] - sr.orthosis_share[k][0];
+        assert!(
+            ge > gr,
+            "joint {k}: share gain exponential {ge} vs Riener {gr}"
+        );
+    }
+    let n = e.t_s.len();
+    for j in 0..e.psi.len() {
+        assert!(r.psi[j][n - 1] > e.psi[j][n - 1], "muscle {j}");
+    }
+    // 2. Why: Riener's law is driven by each muscle's own activation, and these are
+    //    low. Its initial rate, (1 − ψmin)·a/Tfat, beats the exponential law's
+    //    C1·e^(−C2) only above a* = Tfat·C1·e^(−C2)/(1 − ψmin) = 0.556; the most active
+    //    muscle (medial gastrocnemius) averages 0.244 over the first cycle.
+    let rf = RienerFatigue::<f64>::default();
+    let ef = ExponentialFatigue::<f64>::default();
+    let a_star = rf.t_fat * ef.c1 * (-ef.c2).exp() / (1.0 - rf.psi_min);
+    assert!((a_star - 0.5556).abs() < 1e-4, "{a_star}");
+    let fpc = r.frames_per_cycle;
+    let first: Vec<f64> = r.activation.iter().map(|a| mean(&a[..fpc])).collect();
+    let most = (0..first.len())
+        .max_by(|&a, &b| first[a].total_cmp(&first[b]))
+        .unwrap();
+    assert_eq!(r.muscles[most], "med_gas_r");
+    assert!(
+        (first[most] - 0.244).abs() < 0.005,
+        "most active {}",
+        first[most]
+    );
+    assert!(first[most] < a_star);
+    // The threshold is the right one: held at a* ± 5 % for 0.1 s, Riener's law falls
+    // faster / slower than the exponential one does over its first 0.1 s.
+    let drop_e = ef.psi(0.0) - ef.psi(0.1);
+    for (f, faster) in [(1.05, true), (0.95, false)] {
+        let drop_r = 1.0 - rf.step(1.0, f * a_star, 0.1);
+        assert_eq!(drop_r > drop_e, faster, "a = {}", f * a_star);
+    }
+    // 3. Level, not rate: ψ_exp starts at e^(−C2) + C3 = 0.941 and is 0.473 at 50 s;
+    //    Riener's ψ held at a constant a is below that at 50 s only for a ≥ 0.767. The
+    //    medial gastrocnemius ends the 50 s at ψ = 0.80 (0.808 for its mean 0.244 held).
+    let psi50 = |a: f64| rf.step(1.0, a, 50.0);
+    assert!(psi50(0.77) < ef.psi(50.0) && psi50(0.76) > ef.psi(50.0));
+    let end = r.psi[most][n - 1];
+    assert!((end - psi50(first[most])).abs() < 0.02, "{end}");
 }
