@@ -3,7 +3,8 @@
 //! with secant updates between exact Jacobians (the default) and with an exact Jacobian
 //! at every accepted step (`_exact_jacobians`); and
 //! one exact Jacobian of the simulation (40 variables, dual numbers), the unit of work
-//! of every solver iteration. The scipy baseline is `benches/python/synthesis_baseline.py`.
+//! of every solver iteration: by segments (the solver's) and by plain forward mode
+//! (`_forward`, the previous method). The scipy baseline is `benches/python/synthesis_baseline.py`.
 //!
 //! Run: `cargo bench -p myostim-benches --bench synthesis`.
 
@@ -85,6 +86,15 @@ fn bench_synthesis(c: &mut Criterion) {
         b.iter(|| {
             plant
                 .outputs_with_jacobian(black_box(&x))
+                .unwrap()
+                .d_angle
+                .len()
+        })
+    });
+    g.bench_function("jacobian_5s_40_variables_forward", |b| {
+        b.iter(|| {
+            plant
+                .outputs_with_jacobian_forward(black_box(&x))
                 .unwrap()
                 .d_angle
                 .len()

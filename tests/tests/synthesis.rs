@@ -132,6 +132,85 @@ fn derivatives_match_finite_differences() {
     assert_eq!(plain.angle_deg, exact.angle_deg);
 }
 
+/// The segment-wise Jacobian (dual runs resumed at every sample start, chained by the
+/// state transitions) against the plain forward-mode one (the whole run in dual
+/// numbers), at the point of the finite-difference test and with samples fixed off
+/// (some widths 0: no pulses), for both muscles and for the quadriceps alone: equal
+/// within 1e-9 of the largest entry (only the order of the sums differs).
+#[test]
+fn segment_jacobian_equals_the_forward_one() {
+    for (hamstrings, off) in [(true, vec![]), (true, vec![0, 3, 4, 21, 22, 39]), (false, vec![2])] {
+        let mut p = plant(hamstrings);
+        let m = p.m();
+        p.off = (0..m).map(|i| off.contains(&i)).collect();
+        let x: Vec<f64> = (0..m)
+            .map(|i| 0.2 + 0.6 * ((i * 7 % 20) as f64 / 19.0))
+            .collect();
+        let seg = p.outputs_with_jacobian(&x).unwrap();
+        let fwd = p.outputs_with_jacobian_forward(&x).unwrap();
+        assert_eq!(seg.angle_deg, fwd.angle_deg);
+        assert_eq!(seg.velocity_deg_s, fwd.velocity_deg_s);
+        for (name, a, b) in [
+            ("angle", &seg.d_angle, &fwd.d_angle),
+            ("velocity", &seg.d_velocity, &fwd.d_velocity),
+        ] {
+            assert_eq!(a.len(), b.len());
+            let scale = b.iter().fold(0.0f64, |s, v| s.max(v.abs()));
+            let worst = a.iter().zip(b).fold(0.0f64, |s, (u, v)| s.max((u - v).abs()));
+            assert!(scale > 1.0, "{name}: {scale}");
+            assert!(
+                worst <= 1e-9 * scale,
+                "{name} (hamstrings {hamstrings}, off {off:?}): worst {worst}, scale {scale}"
+            );
+        }
+    }
+}
+
+/// `KneeSimulator::resume` from the state a run reached at a step boundary continues
+/// that run bit for bit (the segment Jacobian relies on it), at boundaries on, just
+/// after and between pulses of a 20 Hz pattern of both muscles.
+#[test]
+fn a_resumed_simulation_continues_the_run_exactly() {
+    use myostim_core::knee::{KneeSimulator, MuscleInputs, SimConfig};
+    use myostim_core::pattern::{Channel, Pattern, Sample};
+    use myostim_core::units::{Current, Frequency, Micros, PulseWidth};
+    let params = KneeParams::<f64>::default();
+    let sample = |start: u64, pw: f64| Sample {
+        start: Micros(start),
+        pulse_width: PulseWidth::new(pw).unwrap(),
+        amplitude: Current::new(40.0).unwrap(),
+        frequency: Frequency::new(20.0).unwrap(),
+    };
+    let q = [sample(0, 300.0), sample(400_000, 150.0)];
+    let h = [sample(0, 80.0), sample(250_000, 0.0), sample(600_000, 200.0)];
+    let ch = [Channel::new(&q), Channel::new(&h)];
+    let pattern = Pattern { channels: &ch, end: Micros(1_000_000) };
+    let inputs = MuscleInputs { quadriceps: Some(0), hamstrings: Some(1) };
+    let config = SimConfig::default();
+    let mut full = KneeSimulator::new(&params, &pattern, inputs, &config).unwrap();
+    let mut states = vec![*full.state()];
+    while full.step().unwrap() {
+        states.push(*full.state());
+    }
+    for at_ms in [1usize, 50, 250, 262, 400, 401, 630, 999] {
+        let mut r = KneeSimulator::resume(
+            &params,
+            &pattern,
+            inputs,
+            &config,
+            Micros(at_ms as u64 * 1000),
+            states[at_ms],
+        )
+        .unwrap();
+        let mut k = at_ms;
+        while r.step().unwrap() {
+            k += 1;
+            assert_eq!(*r.state(), states[k], "resumed at {at_ms} ms, step to {k} ms");
+        }
+        assert_eq!(k, 1000);
+    }
+}
+
 /// Every pattern respects 0 ≤ PW ≤ PWmax, passes the limits and the supervisor with
 /// no pulse refused.
 #[test]

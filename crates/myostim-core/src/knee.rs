@@ -844,6 +844,48 @@ impl<'a, T: Real> KneeSimulator<'a, T> {
             hamstrings: m(&self.hamstrings, &p.hamstrings, &self.state.hamstrings),
         }
     }
+
+    /// A simulation that starts at time `t` (µs) in `state`, as [`KneeSimulator::new`]
+    /// would be once it had reached `t` in that state: every pulse of the pattern
+    /// before `t`, and at `t` if `t` is before the pattern's end, is applied (each
+    /// muscle's last pulse and its recruitment, on which Πc and the drive depend), none
+    /// integrated. Stepping on from a state a run reached at `t` (a step boundary)
+    /// repeats that run's operations from `t` exactly. `config.initial_angle` and
+    /// `initial_velocity` are not used; the step is `config.step`. The counters start
+    /// at 0 except `pulses`, which counts the pulses applied.
+    pub fn resume(
+        params: &KneeParams<T>,
+        pattern: &Pattern<'a, T>,
+        inputs: MuscleInputs,
+        config: &SimConfig<T>,
+        t: Micros,
+        state: KneeState<T>,
+    ) -> Result<Self, SimError> {
+        let mut sim = Self::new(params, pattern, inputs, config)?;
+        if t > sim.end {
+            return Err(SimError::PatternTooShort {
+                pattern_end_us: sim.end.0,
+                duration_us: t.0,
+            });
+        }
+        if !state.is_finite() {
+            return Err(SimError::BadInitialState);
+        }
+        // `new` applied the pulses at 0; a run applies a pulse at its instant when that
+        // is before the pattern's end.
+        let due = |p: Option<Pulse<T>>, end: Micros| p.is_some_and(|p| p.t <= t && p.t < end);
+        while due(sim.quadriceps.next, sim.end) {
+            sim.quadriceps.apply_pulse(&sim.params.quadriceps);
+            sim.stats.pulses += 1;
+        }
+        while due(sim.hamstrings.next, sim.end) {
+            sim.hamstrings.apply_pulse(&sim.params.hamstrings);
+            sim.stats.pulses += 1;
+        }
+        sim.t = t;
+        sim.state = state;
+        Ok(sim)
+    }
 }
 
 /// Simulates `duration` of the knee under `pattern`, calling `sink` with the initial

@@ -8,7 +8,8 @@
 //! seeded gives those outputs' exact derivatives with respect to the `K` variables; the
 //! Jacobian is assembled from `⌈m/K⌉` such runs.
 
-use myostim_core::knee::{self, KneeParams, MuscleInputs, SimConfig};
+use myostim_core::knee::{KneeParams, KneeSimulator, KneeState, MuscleInputs, SimConfig};
+use myostim_core::muscle::MuscleState;
 use myostim_core::pattern::{Channel, Pattern, Sample};
 use myostim_core::units::{Current, Frequency, Micros, PulseWidth};
 use myostim_core::Real;
@@ -16,8 +17,59 @@ use myostim_core::Real;
 use crate::dual::Dual;
 use crate::{Error, Result};
 
-/// Derivative directions carried per dual run.
+/// Derivative directions carried per dual run of the forward method
+/// ([`Plant::outputs_with_jacobian_forward`]).
 pub const CHUNK: usize = 16;
+
+/// The knee model's state components: θ, θ̇, then Kc, Fc, εc of the quadriceps and
+/// of the hamstrings.
+const STATE: usize = 8;
+
+/// Derivative directions carried per dual run of a segment
+/// ([`Plant::outputs_with_jacobian`]): the 8 state components and 2 widths.
+pub const SEGMENT_K: usize = STATE + 2;
+
+/// One segment's derivatives (θ and θ̇ in rad, rad/s; state components in their
+/// units).
+struct Segment {
+    /// Per grid row: ∂(θ, θ̇)/∂(state at the segment's start), and ∂(θ, θ̇)/∂x of each
+    /// acting width (direct effect).
+    rows: Vec<([[f64; STATE]; 2], Vec<[f64; 2]>)>,
+    /// Φ: ∂(state at the end)/∂(state at the start), `phi[out][in]`.
+    phi: [[f64; STATE]; STATE],
+    /// ∂(state at the end)/∂x of each acting width (direct effect).
+    s: Vec<[f64; STATE]>,
+}
+
+fn state_components<T: Real>(s: &KneeState<T>) -> [T; STATE] {
+    [
+        s.theta,
+        s.theta_dot,
+        s.quadriceps.k_c,
+        s.quadriceps.f_c,
+        s.quadriceps.eps_c,
+        s.hamstrings.k_c,
+        s.hamstrings.f_c,
+        s.hamstrings.eps_c,
+    ]
+}
+
+fn state_from_components<T: Real>(c: &[T; STATE]) -> KneeState<T> {
+    KneeState {
+        theta: c[0],
+        theta_dot: c[1],
+        quadriceps: MuscleState {
+            k_c: c[2],
+            f_c: c[3],
+            eps_c: c[4],
+        },
+        hamstrings: MuscleState {
+            k_c: c[5],
+            f_c: c[6],
+            eps_c: c[7],
+        },
+    }
+}
 
 /// What the variables drive.
 #[derive(Debug, Clone)]
@@ -83,15 +135,15 @@ impl Plant {
         i / self.n
     }
 
-    /// Runs the simulation in `T` with pulse widths `x·PWmax` (x as given in `T`).
-    fn run<T: Real>(&self, x: &[T], mut row: impl FnMut(f64, T, T)) -> Result<()> {
-        let params: KneeParams<T> = self.params.cast();
+    /// The pattern's samples in `T` for widths `x·PWmax`, one vector per stimulated
+    /// muscle.
+    fn samples<T: Real>(&self, x: &[T]) -> Result<Vec<Vec<Sample<T>>>> {
         let amp = Current::new(T::from_f64(self.amplitude_ma))
             .map_err(|e| Error::Synthesis(format!("amplitude: {e}")))?;
         let freq = Frequency::new(T::from_f64(self.frequency_hz))
             .map_err(|e| Error::Synthesis(format!("frequency: {e}")))?;
         let channels_n = if self.hamstrings { 2 } else { 1 };
-        let samples: Vec<Vec<Sample<T>>> = (0..channels_n)
+        Ok((0..channels_n)
             .map(|c| {
                 (0..self.n)
                     .map(|j| {
@@ -110,7 +162,20 @@ impl Plant {
                     })
                     .collect()
             })
-            .collect();
+            .collect())
+    }
+
+    /// Runs `f` on a simulator of the pattern of widths `x·PWmax` (x as given in `T`),
+    /// started at rest (`from` = `None`) or resumed at a time and state
+    /// ([`KneeSimulator::resume`]).
+    fn with_simulator<T: Real, R>(
+        &self,
+        x: &[T],
+        from: Option<(Micros, KneeState<T>)>,
+        f: impl FnOnce(KneeSimulator<'_, T>) -> Result<R>,
+    ) -> Result<R> {
+        let params: KneeParams<T> = self.params.cast();
+        let samples = self.samples(x)?;
         let channels: Vec<Channel<'_, T>> = samples.iter().map(|s| Channel::new(s)).collect();
         let pattern = Pattern {
             channels: &channels,
@@ -124,17 +189,33 @@ impl Plant {
             step: Micros(self.step_us),
             ..SimConfig::default()
         };
-        knee::simulate(
-            &params,
-            &pattern,
-            inputs,
-            &config,
-            Micros(self.duration_us),
-            self.grid_steps,
-            |o| row(o.t.as_seconds_f64(), o.theta, o.theta_dot),
-        )
+        let sim = match from {
+            None => KneeSimulator::new(&params, &pattern, inputs, &config),
+            Some((t, state)) => KneeSimulator::resume(&params, &pattern, inputs, &config, t, state),
+        }
         .map_err(Error::Simulation)?;
-        Ok(())
+        f(sim)
+    }
+
+    /// Runs the whole simulation in `T`, calling `row` on every grid row (time (s), θ,
+    /// θ̇).
+    fn run<T: Real>(&self, x: &[T], mut row: impl FnMut(f64, T, T)) -> Result<()> {
+        self.with_simulator(x, None, |mut sim| {
+            let every = u64::from(self.grid_steps.max(1));
+            let emit = |sim: &KneeSimulator<'_, T>, row: &mut dyn FnMut(f64, T, T)| {
+                let o = sim.output();
+                row(o.t.as_seconds_f64(), o.theta, o.theta_dot);
+            };
+            emit(&sim, &mut row);
+            let mut steps: u64 = 0;
+            while sim.step().map_err(Error::Simulation)? {
+                steps += 1;
+                if steps % every == 0 || sim.time().0 >= self.duration_us {
+                    emit(&sim, &mut row);
+                }
+            }
+            Ok(())
+        })
     }
 
     /// The outputs at `x`, without derivatives.
@@ -148,9 +229,259 @@ impl Plant {
         Ok(o)
     }
 
-    /// The outputs at `x` and their exact Jacobians (dual-number runs, `CHUNK`
-    /// variables at a time).
+    /// The outputs at `x` and their exact Jacobians, by segments.
+    ///
+    /// The samples' starts cut the run into segments. A sample's width acts on the
+    /// trajectory only through the pulses it delivers, and a pulse only for τc + τr
+    /// after it (Πc = 0 afterwards); before the segment of its first pulse, the
+    /// derivative is 0. So one f64 run records the state at every segment start, and
+    /// each segment is run once in [`Dual<SEGMENT_K>`], resumed at its start
+    /// ([`KneeSimulator::resume`]) with the 8 state components and the widths whose
+    /// pulses act in it (usually the segment's own 2) seeded. That gives, on the
+    /// segment, `∂y/∂(state at its start)` and the widths' direct effect, and at its end
+    /// the state transition Φ and the widths' direct effect on the state; the chain
+    /// rule across segments, `∂s_{k+1}/∂x = Φ_k·∂s_k/∂x + S_k`, assembles the
+    /// Jacobian. The work is about one run of 10 directions over the whole movement,
+    /// against 40 directions for [`Plant::outputs_with_jacobian_forward`]; the values are
+    /// those of the f64 run. Falls back to the forward method when a sample start is
+    /// not on the integration step grid.
     pub fn outputs_with_jacobian(&self, x: &[f64]) -> Result<Outputs> {
+        let m = self.m();
+        let step = self.step_us.max(1);
+        let starts: Vec<u64> = (0..self.n).map(|j| self.sample_start_us(j)).collect();
+        if starts.iter().any(|s| s % step != 0) {
+            return self.outputs_with_jacobian_forward(x);
+        }
+        // Segment boundaries: the sample starts and the end.
+        let mut bounds = starts.clone();
+        bounds.push(self.duration_us);
+        bounds.dedup();
+        let segments = bounds.len() - 1;
+        let every = u64::from(self.grid_steps.max(1));
+        let deg = 180.0 / core::f64::consts::PI;
+
+        // The f64 run: outputs, the state at every segment start, and each row's
+        // segment.
+        let mut o = Outputs::default();
+        let mut checkpoints: Vec<KneeState<f64>> = Vec::with_capacity(segments);
+        let mut row_segment: Vec<usize> = Vec::new();
+        self.with_simulator::<f64, ()>(x, None, |mut sim| {
+            let push = |sim: &KneeSimulator<'_, f64>, o: &mut Outputs| {
+                let out = sim.output();
+                o.t_s.push(out.t.as_seconds_f64());
+                o.angle_deg.push(out.theta.to_degrees());
+                o.velocity_deg_s.push(out.theta_dot.to_degrees());
+            };
+            push(&sim, &mut o);
+            row_segment.push(usize::MAX);
+            checkpoints.push(*sim.state());
+            let mut steps: u64 = 0;
+            let mut k = 0;
+            while sim.step().map_err(Error::Simulation)? {
+                steps += 1;
+                let t = sim.time().0;
+                if steps % every == 0 || t >= self.duration_us {
+                    push(&sim, &mut o);
+                    row_segment.push(k);
+                }
+                if k + 1 < segments && t == bounds[k + 1] {
+                    k += 1;
+                    checkpoints.push(*sim.state());
+                }
+            }
+            Ok(())
+        })?;
+        let rows = o.t_s.len();
+        o.d_angle = vec![0.0; rows * m];
+        o.d_velocity = vec![0.0; rows * m];
+
+        // Which widths act in each segment: those of the pulses in
+        // [start − (τc + τr), end) (f64 pulse times; a width fixed off has none).
+        let act = self.acting_widths(x, &bounds)?;
+
+        // ∂state/∂x at the current segment's start (8 × m).
+        let mut p = vec![[0.0f64; STATE]; m];
+        let mut rows_done = 1; // row 0 (t = 0) has no derivatives
+        for k in 0..segments {
+            let seg = self.segment(x, k, &bounds, &checkpoints[k], &act[k], k > 0)?;
+            // Rows of this segment.
+            let first_row = rows_done;
+            let seg_rows = seg.rows.len();
+            for (r, (g, direct)) in seg.rows.iter().enumerate() {
+                let row = first_row + r;
+                if row_segment.get(row) != Some(&k) {
+                    return Err(Error::Synthesis(format!(
+                        "internal: segment {k} produced row {row} out of step with the f64 run"
+                    )));
+                }
+                for (i, pi) in p.iter().enumerate() {
+                    let mut a = 0.0;
+                    let mut v = 0.0;
+                    for s in 0..STATE {
+                        a += g[0][s] * pi[s];
+                        v += g[1][s] * pi[s];
+                    }
+                    o.d_angle[row * m + i] = a * deg;
+                    o.d_velocity[row * m + i] = v * deg;
+                }
+                for (c, &i) in act[k].iter().enumerate() {
+                    o.d_angle[row * m + i] += direct[c][0] * deg;
+                    o.d_velocity[row * m + i] += direct[c][1] * deg;
+                }
+            }
+            rows_done += seg_rows;
+            // ∂s_{k+1}/∂x = Φ·∂s_k/∂x + S.
+            for pi in p.iter_mut() {
+                let old = *pi;
+                for (s, v) in pi.iter_mut().enumerate() {
+                    *v = (0..STATE).map(|u| seg.phi[s][u] * old[u]).sum();
+                }
+            }
+            for (c, &i) in act[k].iter().enumerate() {
+                for s in 0..STATE {
+                    p[i][s] += seg.s[c][s];
+                }
+            }
+        }
+        if rows_done != rows {
+            return Err(Error::Synthesis(format!(
+                "internal: the segments produced {rows_done} rows, the f64 run {rows}"
+            )));
+        }
+        Ok(o)
+    }
+
+    /// For each segment `[bounds[k], bounds[k+1])`, the free variables whose pulses act
+    /// in it: a pulse at `tp` acts on `[tp, tp + τc + τr)` (Πc = 0 afterwards), with the
+    /// recruitment of the sample in force at `tp`.
+    fn acting_widths(&self, x: &[f64], bounds: &[u64]) -> Result<Vec<Vec<usize>>> {
+        let samples = self.samples(x)?;
+        let end = Micros(self.duration_us);
+        let segments = bounds.len() - 1;
+        let mut act: Vec<Vec<usize>> = vec![Vec::new(); segments];
+        for (c, s) in samples.iter().enumerate() {
+            let mp = if c == 0 {
+                &self.params.quadriceps
+            } else {
+                &self.params.hamstrings
+            };
+            let live_us = ((mp.tau_c + mp.tau_r) * 1e6).ceil().max(0.0) as u64 + 1;
+            for pulse in Channel::new(s).pulses(end) {
+                let tp = pulse.t.0;
+                let j = (0..self.n)
+                    .rev()
+                    .find(|&j| self.sample_start_us(j) <= tp)
+                    .unwrap_or(0);
+                let i = c * self.n + j;
+                if self.is_off(i) {
+                    continue;
+                }
+                for (k, a) in act.iter_mut().enumerate() {
+                    if tp < bounds[k + 1] && tp + live_us > bounds[k] && !a.contains(&i) {
+                        a.push(i);
+                    }
+                }
+            }
+        }
+        Ok(act)
+    }
+
+    /// Runs segment `k` in dual numbers from its f64 start state: the state components
+    /// seeded when `state_seeded` (and the widths `widths`, in chunks of
+    /// `SEGMENT_K` directions).
+    fn segment(
+        &self,
+        x: &[f64],
+        k: usize,
+        bounds: &[u64],
+        start: &KneeState<f64>,
+        widths: &[usize],
+        state_seeded: bool,
+    ) -> Result<Segment> {
+        let every = u64::from(self.grid_steps.max(1));
+        let step = self.step_us.max(1);
+        let (t0, t1) = (bounds[k], bounds[k + 1]);
+        let mut seg = Segment {
+            rows: Vec::new(),
+            phi: [[0.0; STATE]; STATE],
+            s: vec![[0.0; STATE]; widths.len()],
+        };
+        // Direction layout of a chunk: the state (first chunk only, when seeded), then
+        // widths.
+        let mut w_at = 0;
+        let mut first = true;
+        while first || w_at < widths.len() {
+            let with_state = first && state_seeded;
+            let base = if with_state { STATE } else { 0 };
+            let take = (SEGMENT_K - base).min(widths.len() - w_at);
+            let chunk = &widths[w_at..w_at + take];
+            let mut xd: Vec<Dual<SEGMENT_K>> = x.iter().map(|&v| Dual::constant(v)).collect();
+            for (c, &i) in chunk.iter().enumerate() {
+                xd[i] = Dual::variable(x[i], base + c);
+            }
+            let comp = state_components(start);
+            let seed = |s: usize| {
+                if with_state {
+                    Dual::variable(comp[s], s)
+                } else {
+                    Dual::constant(comp[s])
+                }
+            };
+            let state0 = state_from_components(&core::array::from_fn(seed));
+            let mut r = 0;
+            let first_chunk = first;
+            self.with_simulator::<Dual<SEGMENT_K>, ()>(
+                &xd,
+                Some((Micros(t0), state0)),
+                |mut sim| {
+                    let mut steps = t0 / step;
+                    let record = |sim: &KneeSimulator<'_, Dual<SEGMENT_K>>,
+                                      seg: &mut Segment,
+                                      r: &mut usize| {
+                        let st = sim.state();
+                        if first_chunk {
+                            seg.rows.push(([[0.0; STATE]; 2], vec![[0.0; 2]; widths.len()]));
+                        }
+                        if let Some((g, direct)) = seg.rows.get_mut(*r) {
+                            if with_state {
+                                g[0] = core::array::from_fn(|s| st.theta.d[s]);
+                                g[1] = core::array::from_fn(|s| st.theta_dot.d[s]);
+                            }
+                            for c in 0..take {
+                                direct[w_at + c] = [st.theta.d[base + c], st.theta_dot.d[base + c]];
+                            }
+                        }
+                        *r += 1;
+                    };
+                    while sim.time().0 < t1 && sim.step().map_err(Error::Simulation)? {
+                        steps += 1;
+                        let t = sim.time().0;
+                        if steps % every == 0 || t >= self.duration_us {
+                            record(&sim, &mut seg, &mut r);
+                        }
+                    }
+                    let end = state_components(sim.state());
+                    for (s, e) in end.iter().enumerate() {
+                        if with_state {
+                            seg.phi[s] = core::array::from_fn(|u| e.d[u]);
+                        }
+                        for c in 0..take {
+                            seg.s[w_at + c][s] = e.d[base + c];
+                        }
+                    }
+                    Ok(())
+                },
+            )?;
+            w_at += take;
+            first = false;
+        }
+        Ok(seg)
+    }
+    /// The outputs at `x` and their exact Jacobians by plain forward mode: the whole
+    /// run in dual numbers, `CHUNK` variables at a time (the method before
+    /// [`Plant::outputs_with_jacobian`]; kept as its reference in the tests and the
+    /// benchmark).
+    pub fn outputs_with_jacobian_forward(&self, x: &[f64]) -> Result<Outputs> {
         let m = self.m();
         let mut o = Outputs::default();
         let mut first = true;
