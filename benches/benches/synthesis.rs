@@ -1,7 +1,7 @@
 //! One pattern synthesis on the default knee (n = 20 samples per muscle, 5 s, 20 Hz):
-//! strategy 1 (tracking, weighting1) and strategy 3 (point-to-point), target 45°, each
-//! with secant updates between exact Jacobians (the default) and with an exact Jacobian
-//! at every accepted step (`_exact_jacobians`); and
+//! strategy 1 (tracking, weighting1) and strategy 3 (point-to-point), target 45°, as
+//! configured by default and with the alternatives (secant updates or not, paper 1's
+//! 10 % start); and
 //! one exact Jacobian of the simulation (40 variables, dual numbers), the unit of work
 //! of every solver iteration: by segments (the solver's) and by plain forward mode
 //! (`_forward`, the previous method). The scipy baseline is `benches/python/synthesis_baseline.py`.
@@ -14,7 +14,9 @@ use std::time::Duration;
 use criterion::{criterion_group, criterion_main, Criterion};
 use myostim_core::knee::KneeParams;
 use myostim_host::synthesis::problem::Plant;
-use myostim_host::synthesis::{synthesize, Strategy, SynthesisOptions, WEIGHTING1};
+use myostim_host::synthesis::{
+    synthesize, InitialGuess, Secant, Strategy, SynthesisOptions, WEIGHTING1,
+};
 
 fn options(strategy: Strategy) -> SynthesisOptions {
     let mut o = SynthesisOptions {
@@ -31,21 +33,39 @@ fn bench_synthesis(c: &mut Criterion) {
     let mut g = c.benchmark_group("synthesis_n20_5s");
     g.sample_size(10);
     g.measurement_time(Duration::from_secs(20));
-    // Each strategy as configured by default (secant updates between exact Jacobians)
-    // and, side by side in the same run, with an exact Jacobian at every accepted step.
-    for (s, secant) in [
-        (Strategy::Tracking, true),
-        (Strategy::Tracking, false),
-        (Strategy::PointToPoint, true),
-        (Strategy::PointToPoint, false),
-    ] {
+    // Each strategy as configured by default (strategy 1: static-inverse start, exact
+    // Jacobians; strategy 3: 10 % start, secant updates between exact Jacobians) and,
+    // side by side in the same run, the alternatives.
+    let variant = |s: Strategy, secant: Option<Secant>, guess: Option<InitialGuess>| {
         let mut o = options(s);
-        o.solver.secant_updates = secant;
-        let name = if secant {
-            s.name().to_string()
-        } else {
-            format!("{}_exact_jacobians", s.name())
-        };
+        if let Some(x) = secant {
+            o.solver.secant_updates = x;
+        }
+        if let Some(g) = guess {
+            o.initial_guess = g;
+        }
+        o
+    };
+    let variants = [
+        ("tracking", variant(Strategy::Tracking, None, None)),
+        (
+            "tracking_secant",
+            variant(Strategy::Tracking, Some(Secant::Always), None),
+        ),
+        (
+            "tracking_10_percent_start",
+            variant(Strategy::Tracking, None, Some(InitialGuess::Fraction)),
+        ),
+        (
+            "point-to-point",
+            variant(Strategy::PointToPoint, None, None),
+        ),
+        (
+            "point-to-point_exact_jacobians",
+            variant(Strategy::PointToPoint, Some(Secant::Never), None),
+        ),
+    ];
+    for (name, o) in variants {
         let r = synthesize(&params, &o, &mut |_| {}).unwrap();
         eprintln!(
             "{name}: status {}, {} iterations, cost {:.6}, simulations {:?}, qp {:.3} s",
@@ -55,7 +75,7 @@ fn bench_synthesis(c: &mut Criterion) {
             r.evaluations,
             r.qp_seconds
         );
-        g.bench_function(name.as_str(), |b| {
+        g.bench_function(name, |b| {
             b.iter(|| {
                 synthesize(&params, black_box(&o), &mut |_| {})
                     .unwrap()
@@ -75,6 +95,7 @@ fn bench_synthesis(c: &mut Criterion) {
         step_us: 1000,
         grid_steps: 10,
         off: Vec::new(),
+        threads: 0,
     };
     let x = vec![0.3; 40];
     let mut g = c.benchmark_group("synthesis_parts");
@@ -85,6 +106,19 @@ fn bench_synthesis(c: &mut Criterion) {
     g.bench_function("jacobian_5s_40_variables", |b| {
         b.iter(|| {
             plant
+                .outputs_with_jacobian(black_box(&x))
+                .unwrap()
+                .d_angle
+                .len()
+        })
+    });
+    let one_thread = Plant {
+        threads: 1,
+        ..plant.clone()
+    };
+    g.bench_function("jacobian_5s_40_variables_1_thread", |b| {
+        b.iter(|| {
+            one_thread
                 .outputs_with_jacobian(black_box(&x))
                 .unwrap()
                 .d_angle

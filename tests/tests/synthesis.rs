@@ -73,6 +73,7 @@ fn plant(hamstrings: bool) -> Plant {
         step_us: 1000,
         grid_steps: 10,
         off: Vec::new(),
+        threads: 0,
     }
 }
 
@@ -127,9 +128,17 @@ fn derivatives_match_finite_differences() {
             "{name}: worst |exact − FD| = {worst} against scale {scale}"
         );
     }
-    // The values of the dual run are the f64 run's, bit for bit.
+    // The values of the dual run are the f64 run's, bit for bit, and the grid times
+    // are the ones `grid_times` gives without a run.
     let plain = p.outputs(&x).unwrap();
     assert_eq!(plain.angle_deg, exact.angle_deg);
+    assert_eq!(p.grid_times(), plain.t_s);
+    let odd = Plant {
+        duration_us: 1_234_500,
+        n: 4,
+        ..plant(true)
+    };
+    assert_eq!(odd.grid_times(), odd.outputs(&[0.3; 8]).unwrap().t_s);
 }
 
 /// The segment-wise Jacobian (dual runs resumed at every sample start, chained by the
@@ -139,7 +148,11 @@ fn derivatives_match_finite_differences() {
 /// within 1e-9 of the largest entry (only the order of the sums differs).
 #[test]
 fn segment_jacobian_equals_the_forward_one() {
-    for (hamstrings, off) in [(true, vec![]), (true, vec![0, 3, 4, 21, 22, 39]), (false, vec![2])] {
+    for (hamstrings, off) in [
+        (true, vec![]),
+        (true, vec![0, 3, 4, 21, 22, 39]),
+        (false, vec![2]),
+    ] {
         let mut p = plant(hamstrings);
         let m = p.m();
         p.off = (0..m).map(|i| off.contains(&i)).collect();
@@ -156,7 +169,10 @@ fn segment_jacobian_equals_the_forward_one() {
         ] {
             assert_eq!(a.len(), b.len());
             let scale = b.iter().fold(0.0f64, |s, v| s.max(v.abs()));
-            let worst = a.iter().zip(b).fold(0.0f64, |s, (u, v)| s.max((u - v).abs()));
+            let worst = a
+                .iter()
+                .zip(b)
+                .fold(0.0f64, |s, (u, v)| s.max((u - v).abs()));
             assert!(scale > 1.0, "{name}: {scale}");
             assert!(
                 worst <= 1e-9 * scale,
@@ -182,10 +198,20 @@ fn a_resumed_simulation_continues_the_run_exactly() {
         frequency: Frequency::new(20.0).unwrap(),
     };
     let q = [sample(0, 300.0), sample(400_000, 150.0)];
-    let h = [sample(0, 80.0), sample(250_000, 0.0), sample(600_000, 200.0)];
+    let h = [
+        sample(0, 80.0),
+        sample(250_000, 0.0),
+        sample(600_000, 200.0),
+    ];
     let ch = [Channel::new(&q), Channel::new(&h)];
-    let pattern = Pattern { channels: &ch, end: Micros(1_000_000) };
-    let inputs = MuscleInputs { quadriceps: Some(0), hamstrings: Some(1) };
+    let pattern = Pattern {
+        channels: &ch,
+        end: Micros(1_000_000),
+    };
+    let inputs = MuscleInputs {
+        quadriceps: Some(0),
+        hamstrings: Some(1),
+    };
     let config = SimConfig::default();
     let mut full = KneeSimulator::new(&params, &pattern, inputs, &config).unwrap();
     let mut states = vec![*full.state()];
@@ -205,7 +231,11 @@ fn a_resumed_simulation_continues_the_run_exactly() {
         let mut k = at_ms;
         while r.step().unwrap() {
             k += 1;
-            assert_eq!(*r.state(), states[k], "resumed at {at_ms} ms, step to {k} ms");
+            assert_eq!(
+                *r.state(),
+                states[k],
+                "resumed at {at_ms} ms, step to {k} ms"
+            );
         }
         assert_eq!(k, 1000);
     }

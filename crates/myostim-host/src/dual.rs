@@ -34,7 +34,7 @@ pub struct Dual<const K: usize> {
 
 impl<const K: usize> Dual<K> {
     /// A constant (all derivatives 0).
-    #[inline]
+    #[inline(always)]
     pub fn constant(v: f64) -> Self {
         Dual {
             v,
@@ -45,7 +45,7 @@ impl<const K: usize> Dual<K> {
 
     /// An input: value `v`, derivative 1 with respect to input `i` (`i < K`; an `i` out
     /// of range gives a constant).
-    #[inline]
+    #[inline(always)]
     pub fn variable(v: f64, i: usize) -> Self {
         let mut d = [0.0; K];
         let nz = match d.get_mut(i) {
@@ -59,7 +59,7 @@ impl<const K: usize> Dual<K> {
     }
 
     /// `f(v)` with derivative `df = f'(v)`.
-    #[inline]
+    #[inline(always)]
     fn chain(self, f: f64, df: f64) -> Self {
         let mut d = self.d;
         if self.nz {
@@ -76,14 +76,14 @@ impl<const K: usize> Dual<K> {
 }
 
 impl<const K: usize> PartialEq for Dual<K> {
-    #[inline]
+    #[inline(always)]
     fn eq(&self, other: &Self) -> bool {
         self.v == other.v
     }
 }
 
 impl<const K: usize> PartialOrd for Dual<K> {
-    #[inline]
+    #[inline(always)]
     fn partial_cmp(&self, other: &Self) -> Option<core::cmp::Ordering> {
         self.v.partial_cmp(&other.v)
     }
@@ -91,7 +91,7 @@ impl<const K: usize> PartialOrd for Dual<K> {
 
 impl<const K: usize> Add for Dual<K> {
     type Output = Self;
-    #[inline]
+    #[inline(always)]
     fn add(mut self, o: Self) -> Self {
         self.v += o.v;
         if o.nz {
@@ -110,7 +110,7 @@ impl<const K: usize> Add for Dual<K> {
 
 impl<const K: usize> Sub for Dual<K> {
     type Output = Self;
-    #[inline]
+    #[inline(always)]
     fn sub(mut self, o: Self) -> Self {
         self.v -= o.v;
         if o.nz {
@@ -131,7 +131,7 @@ impl<const K: usize> Sub for Dual<K> {
 
 impl<const K: usize> Mul for Dual<K> {
     type Output = Self;
-    #[inline]
+    #[inline(always)]
     fn mul(self, o: Self) -> Self {
         let v = self.v * o.v;
         match (self.nz, o.nz) {
@@ -151,7 +151,7 @@ impl<const K: usize> Mul for Dual<K> {
 
 impl<const K: usize> Div for Dual<K> {
     type Output = Self;
-    #[inline]
+    #[inline(always)]
     fn div(self, o: Self) -> Self {
         // The value as f64 computes it, so that a dual run's values are the f64 run's.
         let v = self.v / o.v;
@@ -169,56 +169,56 @@ impl<const K: usize> Div for Dual<K> {
 
 impl<const K: usize> Neg for Dual<K> {
     type Output = Self;
-    #[inline]
+    #[inline(always)]
     fn neg(self) -> Self {
         self.chain(-self.v, -1.0)
     }
 }
 
 impl<const K: usize> AddAssign for Dual<K> {
-    #[inline]
+    #[inline(always)]
     fn add_assign(&mut self, o: Self) {
         *self = *self + o;
     }
 }
 
 impl<const K: usize> SubAssign for Dual<K> {
-    #[inline]
+    #[inline(always)]
     fn sub_assign(&mut self, o: Self) {
         *self = *self - o;
     }
 }
 
 impl<const K: usize> MulAssign for Dual<K> {
-    #[inline]
+    #[inline(always)]
     fn mul_assign(&mut self, o: Self) {
         *self = *self * o;
     }
 }
 
 impl<const K: usize> Real for Dual<K> {
-    #[inline]
+    #[inline(always)]
     fn from_f64(x: f64) -> Self {
         Dual::constant(x)
     }
-    #[inline]
+    #[inline(always)]
     fn to_f64(self) -> f64 {
         self.v
     }
-    #[inline]
+    #[inline(always)]
     fn exp(self) -> Self {
         let e = libm::exp(self.v);
         self.chain(e, e)
     }
-    #[inline]
+    #[inline(always)]
     fn sin(self) -> Self {
         self.chain(libm::sin(self.v), libm::cos(self.v))
     }
-    #[inline]
+    #[inline(always)]
     fn cos(self) -> Self {
         self.chain(libm::cos(self.v), -libm::sin(self.v))
     }
-    #[inline]
+    #[inline(always)]
     fn abs(self) -> Self {
         if self.v < 0.0 {
             -self
@@ -226,31 +226,31 @@ impl<const K: usize> Real for Dual<K> {
             self
         }
     }
-    #[inline]
+    #[inline(always)]
     fn sqrt(self) -> Self {
         let s = libm::sqrt(self.v);
         // d√x = 1/(2√x); at 0 the derivative is infinite, reported as such.
         self.chain(s, 0.5 / s)
     }
-    #[inline]
+    #[inline(always)]
     fn is_finite(self) -> bool {
         self.v.is_finite() && (!self.nz || self.d.iter().all(|x| x.is_finite()))
     }
-    #[inline]
+    #[inline(always)]
     fn ln(self) -> Self {
         self.chain(libm::log(self.v), 1.0 / self.v)
     }
-    #[inline]
+    #[inline(always)]
     fn tanh(self) -> Self {
         let t = libm::tanh(self.v);
         self.chain(t, 1.0 - t * t)
     }
-    #[inline]
+    #[inline(always)]
     fn asin(self) -> Self {
         // d asin x = 1/√(1 − x²); infinite at ±1, reported as such.
         self.chain(libm::asin(self.v), 1.0 / libm::sqrt(1.0 - self.v * self.v))
     }
-    #[inline]
+    #[inline(always)]
     fn epsilon() -> Self {
         Dual::constant(f64::EPSILON)
     }

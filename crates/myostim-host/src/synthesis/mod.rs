@@ -49,7 +49,7 @@ use crate::{Error, Result};
 
 pub use criteria::Criteria;
 pub use reference::{EnergyOptimal, Reference};
-pub use solver::{Iteration, Settings, Status};
+pub use solver::{Iteration, Secant, Settings, Status};
 
 use problem::Plant;
 use solver::Linearization;
@@ -254,8 +254,11 @@ pub struct SynthesisOptions {
     /// PWmax (µs); `None`: the smaller of each muscle's model PWmax and the limits'
     /// maximum phase width. A larger value is an error.
     pub pw_max_us: Option<f64>,
-    /// The initial guess as a fraction of PWmax (0.1 in the paper).
+    /// The initial guess as a fraction of PWmax (0.1 in the paper): every width with
+    /// [`InitialGuess::Fraction`], the hamstrings' with [`InitialGuess::StaticInverse`].
     pub initial_fraction: f64,
+    /// How the widths are initialised.
+    pub initial_guess: InitialGuess,
     /// The movement (target, strategy 3's constraints).
     pub task: Task,
     /// The repetitive reference of [`Strategy::QuadTracking`].
@@ -279,6 +282,7 @@ impl Default for SynthesisOptions {
             amplitude_ma: 40.0,
             pw_max_us: None,
             initial_fraction: 0.1,
+            initial_guess: InitialGuess::StaticInverse,
             task: Task::default(),
             repetitive: Repetitive::default(),
             grid_ms: 10,
@@ -286,6 +290,20 @@ impl Default for SynthesisOptions {
             limits: Limits::default(),
         }
     }
+}
+
+/// How the solver's widths are initialised.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum InitialGuess {
+    /// Every width at `initial_fraction` of PWmax (paper 1: 10 %).
+    Fraction,
+    /// The quadriceps' width of each sample from the static inverse of the reference
+    /// (strategies with a reference; strategy 3 starts as `Fraction`: from this start
+    /// it took some 200 iterations to a 3 % higher cost): the width whose constant train
+    /// holds the knee, at rest, at the reference's angle at the sample's end (from a
+    /// table of held angles of constant trains at 9 widths, 0 to PWmax, interpolated
+    /// linearly); the hamstrings' at `initial_fraction` of PWmax.
+    StaticInverse,
 }
 
 /// What the supervisor did with the pattern.
@@ -630,19 +648,34 @@ impl CostFunction {
             step_us,
             grid_steps,
             off: Vec::new(),
+            threads: 0,
         };
         let m = plant.m();
         let rest = params.joint.rest_angle.to_degrees();
         let t = &o.task;
         // The grid times of the simulation's output (as the solver sees them).
-        let x0 = vec![o.initial_fraction.max(LOWER); m];
-        let grid_t = plant.outputs(&x0)?.t_s;
+        let mut x0 = vec![o.initial_fraction.max(LOWER); m];
+        let grid_t = plant.grid_times();
         let mut energy_optimal = None;
         let mut grid_ref = fixed_reference(o, rest, &grid_t);
         if o.strategy == Strategy::OptimalTrajectory {
             let e = EnergyOptimal::solve(&params.joint, o.duration_s, rest, t.final_angle_deg)?;
             grid_ref = Some(e.reference(&grid_t, o.duration_s, rest, t.final_angle_deg));
             energy_optimal = Some(e);
+        }
+        if let (InitialGuess::StaticInverse, Some(r)) = (o.initial_guess, &grid_ref) {
+            let guide = &r.angle_deg;
+            let held = held_angles(&plant)?;
+            for (j, slot) in x0.iter_mut().take(plant.n).enumerate() {
+                let end_s = plant.sample_start_us(j + 1).min(plant.duration_us) as f64 * 1e-6;
+                let k = grid_t
+                    .iter()
+                    .position(|&g| g >= end_s - 1e-9)
+                    .unwrap_or(grid_t.len().saturating_sub(1));
+                if let Some(&target) = guide.get(k) {
+                    *slot = static_inverse(&held, target);
+                }
+            }
         }
         let constraints = (o.strategy == Strategy::PointToPoint).then(|| {
             let (lo, hi) = angle_bounds(t, rest);
@@ -711,6 +744,55 @@ impl CostFunction {
     }
 }
 
+/// Widths of the static-inverse table, as fractions of PWmax.
+const HELD_WIDTHS: usize = 9;
+
+/// The knee angle (degrees) held by constant quadriceps trains of widths
+/// `i/(HELD_WIDTHS − 1)·PWmax` (the plant's frequency and amplitude, hamstrings
+/// passive): the mean over the last 0.5 s of 2.5 s from rest. Pairs (x, angle).
+fn held_angles(plant: &Plant) -> Result<Vec<(f64, f64)>> {
+    let hold = Plant {
+        n: 1,
+        hamstrings: false,
+        duration_us: 2_500_000,
+        off: Vec::new(),
+        ..plant.clone()
+    };
+    (0..HELD_WIDTHS)
+        .map(|i| {
+            let x = (i as f64 / (HELD_WIDTHS - 1) as f64).max(LOWER);
+            let o = hold.outputs(&[x])?;
+            let tail: Vec<f64> = o
+                .t_s
+                .iter()
+                .zip(&o.angle_deg)
+                .filter(|(t, _)| **t >= 2.0)
+                .map(|(_, a)| *a)
+                .collect();
+            let mean = tail.iter().sum::<f64>() / tail.len().max(1) as f64;
+            Ok((x, mean))
+        })
+        .collect()
+}
+
+/// The width x whose constant train holds `target_deg`, by linear interpolation in the
+/// table of [`held_angles`] (held angles fall with x); the table's ends beyond it.
+fn static_inverse(held: &[(f64, f64)], target_deg: f64) -> f64 {
+    let (Some(first), Some(last)) = (held.first(), held.last()) else {
+        return LOWER;
+    };
+    if target_deg >= first.1 {
+        return first.0;
+    }
+    for w in held.windows(2) {
+        let ((x0, a0), (x1, a1)) = (w[0], w[1]);
+        if target_deg >= a1 && target_deg <= a0 && a0 > a1 {
+            return x0 + (x1 - x0) * (a0 - target_deg) / (a0 - a1);
+        }
+    }
+    last.0
+}
+
 /// The reference of strategy 1 (the quintic) or of quad-tracking (the repetitive one)
 /// at `times`; `None` for the others (strategy 2's comes from [`EnergyOptimal`]).
 fn fixed_reference(o: &SynthesisOptions, rest_deg: f64, times: &[f64]) -> Option<Reference> {
@@ -753,7 +835,14 @@ pub fn synthesize(
     let mut lo = vec![LOWER; m];
     let mut hi = vec![1.0; m];
     let mut history = Vec::new();
-    let mut sol = solver::solve(&problem, &x0, &lo, &hi, &o.solver, &mut |it| {
+    // The first solve and the polish rounds stop at a looser tolerance (at most
+    // POLISH_TOLERANCE); the last round is then continued at the asked one from its
+    // final (exact) linearization.
+    let loose = Settings {
+        tolerance: o.solver.tolerance.max(POLISH_TOLERANCE),
+        ..o.solver
+    };
+    let mut sol = solver::solve(&problem, &x0, &lo, &hi, &loose, &mut |it| {
         history.push(*it);
         progress(it);
     })?;
@@ -791,9 +880,27 @@ pub fn synthesize(
             .collect();
         let polish = Settings {
             initial_radius: 0.05,
-            ..o.solver
+            ..loose
         };
         sol = solver::solve(&problem, &x_start, &lo, &hi, &polish, &mut |it| {
+            let mut it = *it;
+            it.iteration += iterations;
+            history.push(it);
+            progress(&it);
+        })?;
+        iterations += sol.iterations;
+        evaluations.0 += sol.evaluations.0;
+        evaluations.1 += sol.evaluations.1;
+        qp_seconds += sol.qp_seconds;
+    }
+    if sol.status == Status::Converged && loose.tolerance > o.solver.tolerance {
+        let x_last = sol.x.clone();
+        let lin = std::mem::take(&mut sol.linearization);
+        let tight = Settings {
+            initial_radius: 0.05,
+            ..o.solver
+        };
+        sol = solver::solve_from(&problem, &x_last, Some(lin), &lo, &hi, &tight, &mut |it| {
             let mut it = *it;
             it.iteration += iterations;
             history.push(it);
@@ -890,6 +997,10 @@ pub fn synthesize(
         energy_optimal,
     })
 }
+
+/// The stationarity tolerance of the first solve and the zero-width polish rounds
+/// (see [`synthesize`]); the last round is continued at the solver's own.
+const POLISH_TOLERANCE: f64 = 1e-3;
 
 /// Strategy 3's path constraints are imposed every this many grid rows (the default
 /// 10 ms grid: every 50 ms). Each row is dense in the widths, so the QP's cost grows

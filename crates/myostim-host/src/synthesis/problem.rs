@@ -29,12 +29,15 @@ const STATE: usize = 8;
 /// ([`Plant::outputs_with_jacobian`]): the 8 state components and 2 widths.
 pub const SEGMENT_K: usize = STATE + 2;
 
+/// One grid row of a segment: ∂(θ, θ̇)/∂(state at the segment's start), and
+/// ∂(θ, θ̇)/∂x of each acting width (direct effect).
+type SegmentRow = ([[f64; STATE]; 2], Vec<[f64; 2]>);
+
 /// One segment's derivatives (θ and θ̇ in rad, rad/s; state components in their
 /// units).
 struct Segment {
-    /// Per grid row: ∂(θ, θ̇)/∂(state at the segment's start), and ∂(θ, θ̇)/∂x of each
-    /// acting width (direct effect).
-    rows: Vec<([[f64; STATE]; 2], Vec<[f64; 2]>)>,
+    /// Per grid row.
+    rows: Vec<SegmentRow>,
     /// Φ: ∂(state at the end)/∂(state at the start), `phi[out][in]`.
     phi: [[f64; STATE]; STATE],
     /// ∂(state at the end)/∂x of each acting width (direct effect).
@@ -95,7 +98,14 @@ pub struct Plant {
     pub grid_steps: u32,
     /// Variables fixed off: their samples deliver no pulses (width exactly 0).
     pub off: Vec<bool>,
+    /// Threads for the segments of [`Plant::outputs_with_jacobian`] (independent once
+    /// the f64 run has given their start states); 0: the machine's available
+    /// parallelism, at most [`MAX_THREADS`]. The result does not depend on it.
+    pub threads: usize,
 }
+
+/// The most threads [`Plant::outputs_with_jacobian`] uses by default.
+pub const MAX_THREADS: usize = 4;
 
 /// The simulated outputs on the grid and, if asked, their Jacobians (row-major,
 /// `rows × m`).
@@ -218,6 +228,19 @@ impl Plant {
         })
     }
 
+    /// The times (s) of the output grid rows, as [`Plant::outputs`] gives them: 0, every
+    /// `grid_steps` steps, and the end.
+    pub fn grid_times(&self) -> Vec<f64> {
+        let every_us = self.step_us.max(1) * u64::from(self.grid_steps.max(1));
+        let mut t: Vec<f64> = (0..)
+            .map(|k| k * every_us)
+            .take_while(|&us| us < self.duration_us)
+            .map(|us| Micros(us).as_seconds_f64())
+            .collect();
+        t.push(Micros(self.duration_us).as_seconds_f64());
+        t
+    }
+
     /// The outputs at `x`, without derivatives.
     pub fn outputs(&self, x: &[f64]) -> Result<Outputs> {
         let mut o = Outputs::default();
@@ -299,11 +322,61 @@ impl Plant {
         // [start − (τc + τr), end) (f64 pulse times; a width fixed off has none).
         let act = self.acting_widths(x, &bounds)?;
 
+        // The segments' dual runs, spread over threads (segment k on thread k mod T).
+        let threads = match self.threads {
+            0 => std::thread::available_parallelism()
+                .map(|n| n.get())
+                .unwrap_or(1)
+                .min(MAX_THREADS),
+            t => t,
+        }
+        .clamp(1, segments.max(1));
+        let run = |k: usize| self.segment(x, k, &bounds, &checkpoints[k], &act[k], k > 0);
+        let mut done: Vec<Option<Result<Segment>>> = (0..segments).map(|_| None).collect();
+        if threads == 1 {
+            for (k, d) in done.iter_mut().enumerate() {
+                *d = Some(run(k));
+            }
+        } else {
+            let results: Vec<Vec<(usize, Result<Segment>)>> = std::thread::scope(|scope| {
+                let handles: Vec<_> = (0..threads)
+                    .map(|t| {
+                        let run = &run;
+                        scope.spawn(move || {
+                            (t..segments)
+                                .step_by(threads)
+                                .map(|k| (k, run(k)))
+                                .collect::<Vec<_>>()
+                        })
+                    })
+                    .collect();
+                handles
+                    .into_iter()
+                    .map(|h| {
+                        h.join().unwrap_or_else(|_| {
+                            vec![(
+                                usize::MAX,
+                                Err(Error::Synthesis("a Jacobian thread panicked".into())),
+                            )]
+                        })
+                    })
+                    .collect()
+            });
+            for (k, r) in results.into_iter().flatten() {
+                match done.get_mut(k) {
+                    Some(slot) => *slot = Some(r),
+                    None => r.map(|_| ())?,
+                }
+            }
+        }
+
         // ∂state/∂x at the current segment's start (8 × m).
         let mut p = vec![[0.0f64; STATE]; m];
         let mut rows_done = 1; // row 0 (t = 0) has no derivatives
-        for k in 0..segments {
-            let seg = self.segment(x, k, &bounds, &checkpoints[k], &act[k], k > 0)?;
+        for (k, seg) in done.into_iter().enumerate() {
+            let seg = seg.ok_or_else(|| {
+                Error::Synthesis(format!("internal: segment {k} of the Jacobian was not run"))
+            })??;
             // Rows of this segment.
             let first_row = rows_done;
             let seg_rows = seg.rows.len();
@@ -338,8 +411,8 @@ impl Plant {
                 }
             }
             for (c, &i) in act[k].iter().enumerate() {
-                for s in 0..STATE {
-                    p[i][s] += seg.s[c][s];
+                for (v, d) in p[i].iter_mut().zip(seg.s[c]) {
+                    *v += d;
                 }
             }
         }
@@ -436,11 +509,12 @@ impl Plant {
                 |mut sim| {
                     let mut steps = t0 / step;
                     let record = |sim: &KneeSimulator<'_, Dual<SEGMENT_K>>,
-                                      seg: &mut Segment,
-                                      r: &mut usize| {
+                                  seg: &mut Segment,
+                                  r: &mut usize| {
                         let st = sim.state();
                         if first_chunk {
-                            seg.rows.push(([[0.0; STATE]; 2], vec![[0.0; 2]; widths.len()]));
+                            seg.rows
+                                .push(([[0.0; STATE]; 2], vec![[0.0; 2]; widths.len()]));
                         }
                         if let Some((g, direct)) = seg.rows.get_mut(*r) {
                             if with_state {

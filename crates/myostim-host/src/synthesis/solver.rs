@@ -124,10 +124,24 @@ pub struct Settings {
     pub initial_penalty: f64,
     /// Largest penalty.
     pub max_penalty: f64,
-    /// Between exact Jacobians, update the last one with the secant of each step
-    /// (sparse Broyden, see [`solve`]) instead of evaluating it again. Stationarity is
-    /// only ever declared on an exact Jacobian.
-    pub secant_updates: bool,
+    /// When to update the last exact Jacobian with the secant of each step between
+    /// exact ones (sparse Broyden, see [`solve`]) instead of evaluating it again.
+    /// Stationarity is only ever declared on an exact Jacobian.
+    pub secant_updates: Secant,
+}
+
+/// When the solver uses secant updates between exact Jacobians.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Secant {
+    /// Never: an exact Jacobian after every accepted step.
+    Never,
+    /// After every well-predicted accepted step.
+    Always,
+    /// Only for problems with constraints (h or g not empty), whose QPs and more
+    /// numerous iterations make exact Jacobians the larger cost; without constraints
+    /// the secant model's extra rejected steps cost more than the Jacobians saved
+    /// (docs/PERFORMANCE.md, "Synthesis").
+    WithConstraints,
 }
 
 impl Default for Settings {
@@ -139,7 +153,7 @@ impl Default for Settings {
             tolerance: 1e-6,
             initial_penalty: 10.0,
             max_penalty: 1e5,
-            secant_updates: true,
+            secant_updates: Secant::WithConstraints,
         }
     }
 }
@@ -181,12 +195,31 @@ pub struct Solution {
     pub evaluations: (usize, usize),
     /// Wall time spent setting up and solving the QPs (s).
     pub qp_seconds: f64,
+    /// The linearization at the final point; exact (not secant-updated) when the
+    /// status is `Converged` or `Infeasible`.
+    pub linearization: Linearization,
 }
 
 /// Solves from `x0` within `lo ≤ x ≤ hi`, calling `progress` after each iteration.
 pub fn solve(
     problem: &dyn Problem,
     x0: &[f64],
+    lo: &[f64],
+    hi: &[f64],
+    settings: &Settings,
+    progress: &mut dyn FnMut(&Iteration),
+) -> Result<Solution> {
+    solve_from(problem, x0, None, lo, hi, settings, progress)
+}
+
+/// [`solve`], given the exact linearization at `x0` if it is known (for example a
+/// previous solve's final one, [`Solution::linearization`], to continue it with a
+/// tighter tolerance): it saves one Jacobian. It must be exact and at `x0` (which must
+/// lie within the bounds).
+pub fn solve_from(
+    problem: &dyn Problem,
+    x0: &[f64],
+    lin0: Option<Linearization>,
     lo: &[f64],
     hi: &[f64],
     settings: &Settings,
@@ -208,12 +241,21 @@ pub fn solve(
     };
     let mut x = x0.to_vec();
     clamp(&mut x);
-    let mut lin = problem.evaluate(&x, true)?;
+    let known = lin0.filter(|l| x.as_slice() == x0 && l.jr.len() == l.r.len() * m);
+    let mut evals = (usize::from(known.is_none()), 0);
+    let mut lin = match known {
+        Some(l) => l,
+        None => problem.evaluate(&x, true)?,
+    };
+    let use_secant = match settings.secant_updates {
+        Secant::Never => false,
+        Secant::Always => true,
+        Secant::WithConstraints => !(lin.h.is_empty() && lin.g.is_empty()),
+    };
     // True while `lin`'s Jacobians are exact (not secant-updated).
     let mut exact = true;
     // Secant-model steps rejected in a row.
     let mut secant_rejections = 0;
-    let mut evals = (1, 0);
     let mut rho = settings.initial_penalty;
     let mut radius = settings.initial_radius;
     let mut status = Status::MaxIterations;
@@ -290,7 +332,7 @@ pub fn solve(
         if accepted {
             // A step the model predicted well keeps the model, secant-updated; a
             // poorly predicted one (or secant updates off) gets an exact Jacobian.
-            let secant = settings.secant_updates && ratio >= SECANT_RATIO;
+            let secant = use_secant && ratio >= SECANT_RATIO;
             let taken: Vec<f64> = trial.iter().zip(&x).map(|(t, v)| t - v).collect();
             x = trial;
             match trial_lin {
@@ -365,6 +407,7 @@ pub fn solve(
         iterations,
         evaluations: evals,
         qp_seconds,
+        linearization: lin,
     })
 }
 
@@ -634,7 +677,7 @@ mod tests {
 
     #[test]
     fn secant_and_exact_jacobians_reach_the_same_minimum() {
-        let run = |secant_updates| {
+        let run = |secant: bool| {
             solve(
                 &Rosen { constrained: true },
                 &[-1.2, 0.5],
@@ -644,7 +687,11 @@ mod tests {
                     max_radius: 5.0,
                     max_iterations: 200,
                     initial_penalty: 1.0,
-                    secant_updates,
+                    secant_updates: if secant {
+                        Secant::Always
+                    } else {
+                        Secant::Never
+                    },
                     ..Default::default()
                 },
                 &mut |_| {},
