@@ -143,14 +143,16 @@ fn derivatives_match_finite_differences() {
 
 /// The segment-wise Jacobian (dual runs resumed at every sample start, chained by the
 /// state transitions) against the plain forward-mode one (the whole run in dual
-/// numbers), at the point of the finite-difference test and with samples fixed off
-/// (some widths 0: no pulses), for both muscles and for the quadriceps alone: equal
+/// numbers), with samples fixed off (some widths 0: no pulses), every hamstrings
+/// sample off (an inert muscle, whose state is not seeded), and for the quadriceps
+/// alone: equal
 /// within 1e-9 of the largest entry (only the order of the sums differs).
 #[test]
 fn segment_jacobian_equals_the_forward_one() {
     for (hamstrings, off) in [
         (true, vec![]),
         (true, vec![0, 3, 4, 21, 22, 39]),
+        (true, (20..40).chain([1, 2]).collect()),
         (false, vec![2]),
     ] {
         let mut p = plant(hamstrings);

@@ -29,6 +29,10 @@ const STATE: usize = 8;
 /// ([`Plant::outputs_with_jacobian`]): the 8 state components and 2 widths.
 pub const SEGMENT_K: usize = STATE + 2;
 
+/// The directions of a segment whose run has one muscle inert (see
+/// [`Plant::outputs_with_jacobian`]): its 5 remaining state components and 1 width.
+const SMALL_K: usize = 6;
+
 /// One grid row of a segment: ∂(θ, θ̇)/∂(state at the segment's start), and
 /// ∂(θ, θ̇)/∂x of each acting width (direct effect).
 type SegmentRow = ([[f64; STATE]; 2], Vec<[f64; 2]>);
@@ -331,7 +335,23 @@ impl Plant {
             t => t,
         }
         .clamp(1, segments.max(1));
-        let run = |k: usize| self.segment(x, k, &bounds, &checkpoints[k], &act[k], k > 0);
+        // The state components seeded after the first segment: all 8, less those of a
+        // muscle that delivers no pulse in the whole run. Such a muscle starts relaxed
+        // (Kc = Fc = 0) and is never driven, so its Kc and Fc stay exactly 0 and its
+        // state never reaches θ: its columns of ∂y/∂state and Φ are 0.
+        let inert = self.inert_muscles(x)?;
+        let seeded: Vec<usize> = (0..STATE)
+            .filter(|&c| !(c >= 2 && inert[(c - 2) / 3]))
+            .collect();
+        let run = |k: usize| {
+            let seeded: &[usize] = if k > 0 { &seeded } else { &[] };
+            let most = act[k].len().max(1);
+            if seeded.len() + most <= SMALL_K {
+                self.segment::<SMALL_K>(x, k, &bounds, &checkpoints[k], &act[k], seeded)
+            } else {
+                self.segment::<SEGMENT_K>(x, k, &bounds, &checkpoints[k], &act[k], seeded)
+            }
+        };
         let mut done: Vec<Option<Result<Segment>>> = (0..segments).map(|_| None).collect();
         if threads == 1 {
             for (k, d) in done.iter_mut().enumerate() {
@@ -459,18 +479,32 @@ impl Plant {
         Ok(act)
     }
 
-    /// Runs segment `k` in dual numbers from its f64 start state: the state components
-    /// seeded when `state_seeded` (and the widths `widths`, in chunks of
-    /// `SEGMENT_K` directions).
-    fn segment(
+    /// Per muscle (quadriceps, hamstrings): true when it delivers no pulse in the run
+    /// (not stimulated, or every sample fixed off).
+    fn inert_muscles(&self, x: &[f64]) -> Result<[bool; 2]> {
+        let samples = self.samples(x)?;
+        let end = Micros(self.duration_us);
+        let mut inert = [true; 2];
+        for (slot, s) in inert.iter_mut().zip(&samples) {
+            *slot = Channel::new(s).pulses(end).next().is_none();
+        }
+        Ok(inert)
+    }
+
+    /// Runs segment `k` in dual numbers of `K` directions from its f64 start state,
+    /// with the state components `seeded` (indices into the 8) and the widths
+    /// `widths` seeded (the widths in further chunks when they do not fit).
+    #[allow(clippy::too_many_arguments)]
+    fn segment<const K: usize>(
         &self,
         x: &[f64],
         k: usize,
         bounds: &[u64],
         start: &KneeState<f64>,
         widths: &[usize],
-        state_seeded: bool,
+        seeded: &[usize],
     ) -> Result<Segment> {
+        let state_seeded = !seeded.is_empty();
         let every = u64::from(self.grid_steps.max(1));
         let step = self.step_us.max(1);
         let (t0, t1) = (bounds[k], bounds[k + 1]);
@@ -485,32 +519,25 @@ impl Plant {
         let mut first = true;
         while first || w_at < widths.len() {
             let with_state = first && state_seeded;
-            let base = if with_state { STATE } else { 0 };
-            let take = (SEGMENT_K - base).min(widths.len() - w_at);
+            let base = if with_state { seeded.len() } else { 0 };
+            let take = (K - base).min(widths.len() - w_at);
             let chunk = &widths[w_at..w_at + take];
-            let mut xd: Vec<Dual<SEGMENT_K>> = x.iter().map(|&v| Dual::constant(v)).collect();
+            let mut xd: Vec<Dual<K>> = x.iter().map(|&v| Dual::constant(v)).collect();
             for (c, &i) in chunk.iter().enumerate() {
                 xd[i] = Dual::variable(x[i], base + c);
             }
             let comp = state_components(start);
-            let seed = |s: usize| {
-                if with_state {
-                    Dual::variable(comp[s], s)
-                } else {
-                    Dual::constant(comp[s])
-                }
+            let seed = |s: usize| match seeded.iter().position(|&c| c == s) {
+                Some(pos) if with_state => Dual::variable(comp[s], pos),
+                _ => Dual::constant(comp[s]),
             };
             let state0 = state_from_components(&core::array::from_fn(seed));
             let mut r = 0;
             let first_chunk = first;
-            self.with_simulator::<Dual<SEGMENT_K>, ()>(
-                &xd,
-                Some((Micros(t0), state0)),
-                |mut sim| {
-                    let mut steps = t0 / step;
-                    let record = |sim: &KneeSimulator<'_, Dual<SEGMENT_K>>,
-                                  seg: &mut Segment,
-                                  r: &mut usize| {
+            self.with_simulator::<Dual<K>, ()>(&xd, Some((Micros(t0), state0)), |mut sim| {
+                let mut steps = t0 / step;
+                let record =
+                    |sim: &KneeSimulator<'_, Dual<K>>, seg: &mut Segment, r: &mut usize| {
                         let st = sim.state();
                         if first_chunk {
                             seg.rows
@@ -518,8 +545,10 @@ impl Plant {
                         }
                         if let Some((g, direct)) = seg.rows.get_mut(*r) {
                             if with_state {
-                                g[0] = core::array::from_fn(|s| st.theta.d[s]);
-                                g[1] = core::array::from_fn(|s| st.theta_dot.d[s]);
+                                for (pos, &c) in seeded.iter().enumerate() {
+                                    g[0][c] = st.theta.d[pos];
+                                    g[1][c] = st.theta_dot.d[pos];
+                                }
                             }
                             for c in 0..take {
                                 direct[w_at + c] = [st.theta.d[base + c], st.theta_dot.d[base + c]];
@@ -527,25 +556,26 @@ impl Plant {
                         }
                         *r += 1;
                     };
-                    while sim.time().0 < t1 && sim.step().map_err(Error::Simulation)? {
-                        steps += 1;
-                        let t = sim.time().0;
-                        if steps % every == 0 || t >= self.duration_us {
-                            record(&sim, &mut seg, &mut r);
+                while sim.time().0 < t1 && sim.step().map_err(Error::Simulation)? {
+                    steps += 1;
+                    let t = sim.time().0;
+                    if steps % every == 0 || t >= self.duration_us {
+                        record(&sim, &mut seg, &mut r);
+                    }
+                }
+                let end = state_components(sim.state());
+                for (s, e) in end.iter().enumerate() {
+                    if with_state {
+                        for (pos, &c) in seeded.iter().enumerate() {
+                            seg.phi[s][c] = e.d[pos];
                         }
                     }
-                    let end = state_components(sim.state());
-                    for (s, e) in end.iter().enumerate() {
-                        if with_state {
-                            seg.phi[s] = core::array::from_fn(|u| e.d[u]);
-                        }
-                        for c in 0..take {
-                            seg.s[w_at + c][s] = e.d[base + c];
-                        }
+                    for c in 0..take {
+                        seg.s[w_at + c][s] = e.d[base + c];
                     }
-                    Ok(())
-                },
-            )?;
+                }
+                Ok(())
+            })?;
             w_at += take;
             first = false;
         }
