@@ -338,6 +338,98 @@ fn strategy_2_reference_lowers_f_traj() {
     assert!(e.f_traj_j <= e.f_traj_quintic_j, "{e:?}");
 }
 
+/// Paper 1's co-contraction finding on the default model, as it is (docs/synthesis.md,
+/// "Co-contraction"): at the paper's 5 s every strategy and both weightings leave the
+/// hamstrings off (every width 0 µs, R_co = 0 throughout), because the quintic's
+/// torque need is almost static (J·θ̈ ≤ 0.06 N·m against up to 8 N·m of gravity) and
+/// gravity brakes the extension: a hamstring torque would have to be cancelled by
+/// more quadriceps effort.
+#[test]
+fn at_5_s_the_hamstrings_stay_off() {
+    for s in [
+        tracking(),
+        tracking_w2(),
+        optimal_trajectory(),
+        point_to_point(),
+    ] {
+        let name = s.strategy.name();
+        assert!(
+            s.pulse_widths_us[1].iter().all(|&w| w == 0.0),
+            "{name}: {:?}",
+            s.pulse_widths_us[1]
+        );
+        assert_eq!(s.criteria.max_r_co, 0.0, "{name}");
+    }
+}
+
+/// What paper 1 shows for strategy 1 (the two torques close during the first second)
+/// is what the hamstrings give when left at the paper's 10 % start (42 µs) under
+/// strategy 1's quadriceps pattern: R_co is a ratio, high where both torques are small
+/// (near 90°, where gravity needs almost no quadriceps torque). On the default model
+/// this is far from optimal: E_mus hardly changes (within 2 %) but the RMS tracking
+/// error is over 5 times the optimum's (measured: mean R_co 0.20, 0.55 over the
+/// first second, RMS 1.10° against 0.125°).
+#[test]
+fn hamstrings_left_at_the_start_give_the_papers_early_co_contraction() {
+    use myostim_host::pattern::StimPattern;
+    use myostim_host::simulate::{simulate_knee, SimOptions};
+    use myostim_host::synthesis::criteria;
+    let t = tracking();
+    let mut arrays = t.pattern.to_arrays();
+    for ch in arrays.iter_mut().filter(|c| c.muscle == "hamstrings") {
+        ch.pulse_width_us = vec![42.0; ch.t_s.len()];
+    }
+    let pattern = StimPattern::from_arrays(5.0, arrays).unwrap();
+    let traj = simulate_knee(
+        &KneeParams::default(),
+        &pattern,
+        5.0,
+        &SimOptions::default(),
+    )
+    .unwrap();
+    let c = criteria::criteria(&traj, t.reference.as_ref());
+    let r = criteria::r_co_series(&traj);
+    let early: Vec<f64> = traj
+        .t_s
+        .iter()
+        .zip(&r)
+        .filter(|(t, _)| **t <= 1.0)
+        .map(|(_, r)| *r)
+        .collect();
+    let early_mean = early.iter().sum::<f64>() / early.len() as f64;
+    assert!(early_mean > 0.4, "R_co over the first second {early_mean}");
+    assert!(c.mean_r_co > 0.1, "{c:?}");
+    assert!(
+        (c.e_mus - t.criteria.e_mus).abs() < 0.02 * t.criteria.e_mus,
+        "{c:?}"
+    );
+    assert!(
+        c.rms_error_deg.unwrap() > 5.0 * t.criteria.rms_error_deg.unwrap(),
+        "{c:?}"
+    );
+}
+
+/// Co-contraction that pays appears on the default model only when the movement must
+/// brake harder than gravity does: moving 90° → 45° in 1 s (n = 20), strategy 3 uses
+/// the hamstrings to stop at rest on the target (measured mean R_co 0.15), while
+/// tracking the quintic still leaves them off (R_co = 0): the reverse of paper 1's
+/// ordering.
+#[test]
+fn a_fast_point_to_point_movement_brakes_with_the_hamstrings() {
+    let run = |s: Strategy| {
+        let mut o = options(s, WEIGHTING1);
+        o.duration_s = 1.0;
+        synthesize(&KneeParams::default(), &o, &mut |_| {}).unwrap()
+    };
+    let (p2p, track) = (run(Strategy::PointToPoint), run(Strategy::Tracking));
+    assert_eq!(p2p.status, Status::Converged);
+    assert_eq!(p2p.end_conditions_met, Some(true));
+    assert_eq!(track.status, Status::Converged);
+    assert!(p2p.criteria.mean_r_co > 0.05, "{:?}", p2p.criteria);
+    assert!(p2p.pulse_widths_us[1].iter().any(|&w| w > 0.0));
+    assert_eq!(track.criteria.max_r_co, 0.0, "{:?}", track.criteria);
+}
+
 /// An unreachable target ends as a status, not an error or a hang.
 #[test]
 fn unreachable_target_is_a_status() {
