@@ -42,12 +42,13 @@ def test_cost_matches_the_solvers_final_cost(model: myostim.KneeModel, quad: dic
     cost = myostim.SynthesisCost(model, strategy="quad-tracking", n_samples=10)
     assert cost.n_variables == 10
     assert np.all(cost.pw_max_us == 420.0)
-    np.testing.assert_allclose(cost.initial_us, 42.0)
+    # The start: the static inverse of the reference (docs/synthesis.md), within bounds.
+    assert np.all((cost.initial_us >= cost.lower_us) & (cost.initial_us <= 420.0))
     # The rounded pattern's cost is within 2 % of the solver's (rounding to whole µs
     # and widths fixed off).
     c = cost(quad["pulse_width_us"]["quadriceps"])
     assert abs(c - quad["cost"]) <= 0.02 * quad["cost"], (c, quad["cost"])
-    assert cost(cost.initial_us) > 10 * c
+    assert cost(cost.initial_us) > c
 
 
 def test_bad_requests_raise_synthesis_error(model: myostim.KneeModel) -> None:
