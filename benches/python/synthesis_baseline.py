@@ -3,7 +3,9 @@ gradients over the same Rust simulation and the same cost (myostim.SynthesisCost
 side by side with myostim.synthesize in the same run.
 
 Problem: strategy 1 (tracking the quintic 90° → 45° in 5 s), weighting1, n = 20
-samples per muscle (40 pulse widths), bounds [lower, PWmax] µs, start at 10 % of PWmax.
+samples per muscle (40 pulse widths), bounds [lower, PWmax] µs, the synthesis's own
+start (SynthesisCost.initial_us: the static inverse of the reference for the
+quadriceps, 10 % of PWmax for the hamstrings; docs/synthesis.md).
 
 Run (after `make wheel`): python/.venv/bin/python benches/python/synthesis_baseline.py
 It installs scipy into the running interpreter's environment if it is missing.
