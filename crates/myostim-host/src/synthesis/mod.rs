@@ -27,8 +27,10 @@
 //!
 //! The solver ([`solver`]) is a Gauss–Newton ℓ1-penalty SQP with a trust region whose
 //! QPs Clarabel solves, fed by exact derivatives of the fixed-step simulation (dual
-//! numbers through the core model, [`dual`], [`problem`]). The samples are initialised
-//! at 10 % of PWmax, as in the paper. The result's pulse widths are rounded to whole
+//! numbers through the core model, [`crate::dual`], [`problem`]). The quadriceps
+//! samples start from the static inverse of the reference (strategies with one;
+//! [`InitialGuess`]), every other sample at 10 % of PWmax, as in the paper (all at 10 %
+//! with [`InitialGuess::Fraction`]). The result's pulse widths are rounded to whole
 //! µs, as the safety supervisor delivers them (a width below 0.5 µs becomes 0: no
 //! pulse); the reported trajectory and criteria come from simulating that pattern at
 //! 1 ms, and the pattern is checked against the limits and played through the
