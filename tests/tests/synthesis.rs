@@ -73,6 +73,7 @@ fn plant(hamstrings: bool) -> Plant {
         step_us: 1000,
         grid_steps: 10,
         off: Vec::new(),
+        threads: 0,
     }
 }
 
@@ -127,9 +128,119 @@ fn derivatives_match_finite_differences() {
             "{name}: worst |exact − FD| = {worst} against scale {scale}"
         );
     }
-    // The values of the dual run are the f64 run's, bit for bit.
+    // The values of the dual run are the f64 run's, bit for bit, and the grid times
+    // are the ones `grid_times` gives without a run.
     let plain = p.outputs(&x).unwrap();
     assert_eq!(plain.angle_deg, exact.angle_deg);
+    assert_eq!(p.grid_times(), plain.t_s);
+    let odd = Plant {
+        duration_us: 1_234_500,
+        n: 4,
+        ..plant(true)
+    };
+    assert_eq!(odd.grid_times(), odd.outputs(&[0.3; 8]).unwrap().t_s);
+}
+
+/// The segment-wise Jacobian (dual runs resumed at every sample start, chained by the
+/// state transitions) against the plain forward-mode one (the whole run in dual
+/// numbers), with samples fixed off (some widths 0: no pulses), every hamstrings
+/// sample off (an inert muscle, whose state is not seeded), and for the quadriceps
+/// alone: equal
+/// within 1e-9 of the largest entry (only the order of the sums differs).
+#[test]
+fn segment_jacobian_equals_the_forward_one() {
+    for (hamstrings, off) in [
+        (true, vec![]),
+        (true, vec![0, 3, 4, 21, 22, 39]),
+        (true, (20..40).chain([1, 2]).collect()),
+        (false, vec![2]),
+    ] {
+        let mut p = plant(hamstrings);
+        let m = p.m();
+        p.off = (0..m).map(|i| off.contains(&i)).collect();
+        let x: Vec<f64> = (0..m)
+            .map(|i| 0.2 + 0.6 * ((i * 7 % 20) as f64 / 19.0))
+            .collect();
+        let seg = p.outputs_with_jacobian(&x).unwrap();
+        let fwd = p.outputs_with_jacobian_forward(&x).unwrap();
+        assert_eq!(seg.angle_deg, fwd.angle_deg);
+        assert_eq!(seg.velocity_deg_s, fwd.velocity_deg_s);
+        for (name, a, b) in [
+            ("angle", &seg.d_angle, &fwd.d_angle),
+            ("velocity", &seg.d_velocity, &fwd.d_velocity),
+        ] {
+            assert_eq!(a.len(), b.len());
+            let scale = b.iter().fold(0.0f64, |s, v| s.max(v.abs()));
+            let worst = a
+                .iter()
+                .zip(b)
+                .fold(0.0f64, |s, (u, v)| s.max((u - v).abs()));
+            assert!(scale > 1.0, "{name}: {scale}");
+            assert!(
+                worst <= 1e-9 * scale,
+                "{name} (hamstrings {hamstrings}, off {off:?}): worst {worst}, scale {scale}"
+            );
+        }
+    }
+}
+
+/// `KneeSimulator::resume` from the state a run reached at a step boundary continues
+/// that run bit for bit (the segment Jacobian relies on it), at boundaries on, just
+/// after and between pulses of a 20 Hz pattern of both muscles.
+#[test]
+fn a_resumed_simulation_continues_the_run_exactly() {
+    use myostim_core::knee::{KneeSimulator, MuscleInputs, SimConfig};
+    use myostim_core::pattern::{Channel, Pattern, Sample};
+    use myostim_core::units::{Current, Frequency, Micros, PulseWidth};
+    let params = KneeParams::<f64>::default();
+    let sample = |start: u64, pw: f64| Sample {
+        start: Micros(start),
+        pulse_width: PulseWidth::new(pw).unwrap(),
+        amplitude: Current::new(40.0).unwrap(),
+        frequency: Frequency::new(20.0).unwrap(),
+    };
+    let q = [sample(0, 300.0), sample(400_000, 150.0)];
+    let h = [
+        sample(0, 80.0),
+        sample(250_000, 0.0),
+        sample(600_000, 200.0),
+    ];
+    let ch = [Channel::new(&q), Channel::new(&h)];
+    let pattern = Pattern {
+        channels: &ch,
+        end: Micros(1_000_000),
+    };
+    let inputs = MuscleInputs {
+        quadriceps: Some(0),
+        hamstrings: Some(1),
+    };
+    let config = SimConfig::default();
+    let mut full = KneeSimulator::new(&params, &pattern, inputs, &config).unwrap();
+    let mut states = vec![*full.state()];
+    while full.step().unwrap() {
+        states.push(*full.state());
+    }
+    for at_ms in [1usize, 50, 250, 262, 400, 401, 630, 999] {
+        let mut r = KneeSimulator::resume(
+            &params,
+            &pattern,
+            inputs,
+            &config,
+            Micros(at_ms as u64 * 1000),
+            states[at_ms],
+        )
+        .unwrap();
+        let mut k = at_ms;
+        while r.step().unwrap() {
+            k += 1;
+            assert_eq!(
+                *r.state(),
+                states[k],
+                "resumed at {at_ms} ms, step to {k} ms"
+            );
+        }
+        assert_eq!(k, 1000);
+    }
 }
 
 /// Every pattern respects 0 ≤ PW ≤ PWmax, passes the limits and the supervisor with
@@ -225,6 +336,98 @@ fn weighting2_trades_tracking_error_for_effort() {
 fn strategy_2_reference_lowers_f_traj() {
     let e = optimal_trajectory().energy_optimal.as_ref().unwrap();
     assert!(e.f_traj_j <= e.f_traj_quintic_j, "{e:?}");
+}
+
+/// Paper 1's co-contraction finding on the default model, as it is (docs/synthesis.md,
+/// "Co-contraction"): at the paper's 5 s every strategy and both weightings leave the
+/// hamstrings off (every width 0 µs, R_co = 0 throughout), because the quintic's
+/// torque need is almost static (J·θ̈ ≤ 0.06 N·m against up to 8 N·m of gravity) and
+/// gravity brakes the extension: a hamstring torque would have to be cancelled by
+/// more quadriceps effort.
+#[test]
+fn at_5_s_the_hamstrings_stay_off() {
+    for s in [
+        tracking(),
+        tracking_w2(),
+        optimal_trajectory(),
+        point_to_point(),
+    ] {
+        let name = s.strategy.name();
+        assert!(
+            s.pulse_widths_us[1].iter().all(|&w| w == 0.0),
+            "{name}: {:?}",
+            s.pulse_widths_us[1]
+        );
+        assert_eq!(s.criteria.max_r_co, 0.0, "{name}");
+    }
+}
+
+/// What paper 1 shows for strategy 1 (the two torques close during the first second)
+/// is what the hamstrings give when left at the paper's 10 % start (42 µs) under
+/// strategy 1's quadriceps pattern: R_co is a ratio, high where both torques are small
+/// (near 90°, where gravity needs almost no quadriceps torque). On the default model
+/// this is far from optimal: E_mus hardly changes (within 2 %) but the RMS tracking
+/// error is over 5 times the optimum's (measured: mean R_co 0.20, 0.55 over the
+/// first second, RMS 1.10° against 0.125°).
+#[test]
+fn hamstrings_left_at_the_start_give_the_papers_early_co_contraction() {
+    use myostim_host::pattern::StimPattern;
+    use myostim_host::simulate::{simulate_knee, SimOptions};
+    use myostim_host::synthesis::criteria;
+    let t = tracking();
+    let mut arrays = t.pattern.to_arrays();
+    for ch in arrays.iter_mut().filter(|c| c.muscle == "hamstrings") {
+        ch.pulse_width_us = vec![42.0; ch.t_s.len()];
+    }
+    let pattern = StimPattern::from_arrays(5.0, arrays).unwrap();
+    let traj = simulate_knee(
+        &KneeParams::default(),
+        &pattern,
+        5.0,
+        &SimOptions::default(),
+    )
+    .unwrap();
+    let c = criteria::criteria(&traj, t.reference.as_ref());
+    let r = criteria::r_co_series(&traj);
+    let early: Vec<f64> = traj
+        .t_s
+        .iter()
+        .zip(&r)
+        .filter(|(t, _)| **t <= 1.0)
+        .map(|(_, r)| *r)
+        .collect();
+    let early_mean = early.iter().sum::<f64>() / early.len() as f64;
+    assert!(early_mean > 0.4, "R_co over the first second {early_mean}");
+    assert!(c.mean_r_co > 0.1, "{c:?}");
+    assert!(
+        (c.e_mus - t.criteria.e_mus).abs() < 0.02 * t.criteria.e_mus,
+        "{c:?}"
+    );
+    assert!(
+        c.rms_error_deg.unwrap() > 5.0 * t.criteria.rms_error_deg.unwrap(),
+        "{c:?}"
+    );
+}
+
+/// Co-contraction that pays appears on the default model only when the movement must
+/// brake harder than gravity does: moving 90° → 45° in 1 s (n = 20), strategy 3 uses
+/// the hamstrings to stop at rest on the target (measured mean R_co 0.15), while
+/// tracking the quintic still leaves them off (R_co = 0): the reverse of paper 1's
+/// ordering.
+#[test]
+fn a_fast_point_to_point_movement_brakes_with_the_hamstrings() {
+    let run = |s: Strategy| {
+        let mut o = options(s, WEIGHTING1);
+        o.duration_s = 1.0;
+        synthesize(&KneeParams::default(), &o, &mut |_| {}).unwrap()
+    };
+    let (p2p, track) = (run(Strategy::PointToPoint), run(Strategy::Tracking));
+    assert_eq!(p2p.status, Status::Converged);
+    assert_eq!(p2p.end_conditions_met, Some(true));
+    assert_eq!(track.status, Status::Converged);
+    assert!(p2p.criteria.mean_r_co > 0.05, "{:?}", p2p.criteria);
+    assert!(p2p.pulse_widths_us[1].iter().any(|&w| w > 0.0));
+    assert_eq!(track.criteria.max_r_co, 0.0, "{:?}", track.criteria);
 }
 
 /// An unreachable target ends as a status, not an error or a hang.
