@@ -38,7 +38,9 @@ demo: setup-rust
 	        --out out/synth_$$s.json --report out/synth_$$s.report.json \
 	        --trajectory out/synth_$$s.csv; \
 	done
-	./target/release/myostim plot out/synth_tracking.csv --out out/synth_tracking.png --title "Strategy 1 (tracking): the knee under the synthesised pattern (make demo)"
+	./target/release/myostim plot out/synth_tracking.report.json --out out/synth_tracking.png
+	./target/release/myostim plot out/synth_tracking.report.json \
+	    out/synth_point-to-point.report.json --out out/synth_comparison.png
 	./target/release/myostim synthesis-table out/synth_tracking.report.json \
 	    out/synth_point-to-point.report.json
 
