@@ -356,8 +356,8 @@ fn a_coactuation_result_is_drawn_from_its_directory() {
         &svg,
         &[
             "hip flexion torque (Fig. 3)",
-            "knee angle torque (Fig. 3)",
-            "ankle angle torque (Fig. 3)",
+            "knee torque (Fig. 3)",
+            "ankle torque (Fig. 3)",
             "joint moment",
             "orthosis",
             "gait cycle (%)",

@@ -149,6 +149,7 @@ def test_coactuation_cycle(plt: object, tmp_path: Path) -> None:
     assert len(used) == nj + 2 * nm
     hip = used[0]
     assert hip.get_title() == "hip flexion torque (Fig. 3)"
+    assert [a.get_title() for a in used[1:nj]] == ["knee torque (Fig. 3)", "ankle torque (Fig. 3)"]
     assert [l.get_label() for l in hip.lines] == ["joint moment", "muscles", "orthosis"]
     # What is drawn is the result: the moment is the muscles' plus the orthosis' torque.
     moment, muscles, orthosis = (l.get_ydata() for l in hip.lines)

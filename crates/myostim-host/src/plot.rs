@@ -581,11 +581,22 @@ fn draw_lines<DB: DrawingBackend>(
     } else {
         free_corner(panel, x_range, (lo, hi), (box_w, box_h))
     };
-    let room = match corner {
-        Some(_) => 0.0,
-        None => legend_px / (plot_px - legend_px).max(0.3 * plot_px),
+    // No free corner: raise the y axis' top just enough for the box to clear the data
+    // under an upper corner (the one that needs less), at most by the legend's share.
+    let (corner, room) = match corner {
+        Some(c) => (c, 0.0),
+        None => headroom(panel, x_range, (lo, hi), (box_w, box_h))
+            .map(|(c, r)| {
+                (
+                    c,
+                    r.min(legend_px / (plot_px - legend_px).max(0.3 * plot_px)),
+                )
+            })
+            .unwrap_or((
+                SeriesLabelPosition::UpperRight,
+                legend_px / (plot_px - legend_px).max(0.3 * plot_px),
+            )),
     };
-    let corner = corner.unwrap_or(SeriesLabelPosition::UpperRight);
     let y_range = (lo, hi + (hi - lo) * room);
     let mut chart = ChartBuilder::on(area)
         .margin_left(10)
@@ -698,6 +709,53 @@ fn free_corner(
         });
         (!inside).then_some(pos)
     })
+}
+
+/// For a legend box of `size` (as in [`free_corner`]) in the upper right or upper left
+/// corner: the corner needing the least extra y range (a fraction of `y1 − y0`) for the
+/// box to sit above every point under it, with that fraction; `None` if the box is too
+/// large for any headroom to help.
+fn headroom(
+    panel: &Panel,
+    (x0, x1): (f64, f64),
+    (y0, y1): (f64, f64),
+    (w, h): (f64, f64),
+) -> Option<(SeriesLabelPosition, f64)> {
+    let (w, h) = (w + 0.04, h + 0.06);
+    if w >= 0.9 || h >= 0.9 {
+        return None;
+    }
+    let (dx, dy) = (x1 - x0, y1 - y0);
+    [
+        (SeriesLabelPosition::UpperRight, 1.0 - w, 1.0),
+        (SeriesLabelPosition::UpperLeft, 0.0, w),
+    ]
+    .into_iter()
+    .map(|(pos, fx0, fx1)| {
+        // The highest point (normalised) under the box's x span, midpoints included.
+        let top = panel
+            .series
+            .iter()
+            .flat_map(|s| {
+                let pts: Vec<(f64, f64)> =
+                    s.x.iter()
+                        .zip(&s.y)
+                        .filter(|(x, y)| x.is_finite() && y.is_finite())
+                        .map(|(x, y)| ((x - x0) / dx, (y - y0) / dy))
+                        .collect();
+                let mids: Vec<(f64, f64)> = pts
+                    .windows(2)
+                    .map(|p| (0.5 * (p[0].0 + p[1].0), 0.5 * (p[0].1 + p[1].1)))
+                    .collect();
+                pts.into_iter().chain(mids)
+            })
+            .filter(|(u, _)| *u >= fx0 && *u <= fx1)
+            .map(|(_, v)| v)
+            .fold(0.0f64, f64::max);
+        // The range r (in units of y1 − y0) with top / r ≤ 1 − h.
+        (pos, (top / (1.0 - h) - 1.0).max(0.0))
+    })
+    .min_by(|a, b| a.1.total_cmp(&b.1))
 }
 
 fn draw_bars<DB: DrawingBackend>(
@@ -1410,6 +1468,25 @@ mod tests {
             ],
         );
         assert!(free_corner(&both, (0.0, 100.0), (0.0, 100.0), (0.2, 0.2)).is_none());
+        // No free corner: the upper corner that needs less room is chosen, with just
+        // that room. A line sinking from 100 (left) to 80 (right) and a flat one at 10
+        // (in both lower corners): the box, 0.24 wide and 0.26 tall with its margins, must
+        // clear 0.848 (the sinking line at x = 76) under the upper right corner, 1.0 under the
+        // upper left.
+        let sinking: Vec<f64> = x.iter().map(|v| 100.0 - 0.2 * v).collect();
+        let two = Panel::lines(
+            "y",
+            vec![
+                Series::new("a", x.clone(), sinking, Style::Line),
+                Series::new("b", x.clone(), vec![10.0; x.len()], Style::Line),
+            ],
+        );
+        assert!(free_corner(&two, (0.0, 100.0), (0.0, 100.0), (0.2, 0.2)).is_none());
+        let (pos, room) = headroom(&two, (0.0, 100.0), (0.0, 100.0), (0.2, 0.2)).unwrap();
+        assert_eq!(pos, SeriesLabelPosition::UpperRight);
+        assert!((room - (0.848 / 0.74 - 1.0)).abs() < 1e-12, "{room}");
+        // Too tall a box: no headroom helps.
+        assert!(headroom(&two, (0.0, 100.0), (0.0, 100.0), (0.2, 0.85)).is_none());
     }
 
     #[test]

@@ -289,9 +289,14 @@ def synthesis_comparison(
 
 
 def _joint_title(j: str) -> str:
-    for side in ("_r", "_l"):
-        if j.endswith(side):
-            j = j[: -len(side)]
+    """An OpenSim coordinate's name as a joint's, as ``myostim plot`` writes it: the
+    side and a trailing ``_angle`` dropped (``knee_angle_r`` → ``knee``)."""
+    for suffix in ("_r", "_l"):
+        if j.endswith(suffix):
+            j = j[: -len(suffix)]
+            break
+    if j.endswith("_angle"):
+        j = j[: -len("_angle")]
     return j.replace("_", " ")
 
 

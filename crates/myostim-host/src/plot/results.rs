@@ -557,11 +557,14 @@ impl CoactFatigue {
     }
 }
 
-/// A joint's name without the side suffix (`knee_angle_r` → `knee angle`).
+/// An OpenSim coordinate's name as a joint's: the side and a trailing `_angle` dropped
+/// (`knee_angle_r` → `knee`, `hip_flexion_r` → `hip flexion`).
 fn joint_title(j: &str) -> String {
-    j.trim_end_matches("_r")
-        .trim_end_matches("_l")
-        .replace('_', " ")
+    let j = j
+        .strip_suffix("_r")
+        .or_else(|| j.strip_suffix("_l"))
+        .unwrap_or(j);
+    j.strip_suffix("_angle").unwrap_or(j).replace('_', " ")
 }
 
 /// One cycle (paper 3 Figs. 3–5): each joint's moment shared between muscles and
@@ -924,12 +927,20 @@ mod tests {
         // Joint, key, table, two activations, two FES profiles.
         assert_eq!(f.panels.len(), 7);
         let knee = &f.panels[0];
-        assert_eq!(knee.title, "knee angle torque (Fig. 3)");
+        assert_eq!(knee.title, "knee torque (Fig. 3)");
+        for (name, title) in [
+            ("knee_angle_r", "knee"),
+            ("hip_flexion", "hip flexion"),
+            ("ankle_angle_l", "ankle"),
+            ("lumbar_bending", "lumbar bending"),
+        ] {
+            assert_eq!(joint_title(name), title);
+        }
         let by = |l: &str| knee.series.iter().find(|s| s.label == l).unwrap();
         assert_eq!(by("muscles").y[..2], [2.0, 3.0]);
         assert_eq!(by("orthosis").y[..2], [1.0, 2.0]);
         assert_eq!(by("joint moment").style, Style::Dashed);
-        assert_eq!(f.panels[2].table[1], vec!["knee angle", "40.0 %"]);
+        assert_eq!(f.panels[2].table[1], vec!["knee", "40.0 %"]);
         assert!(f.panels[3].new_row && f.panels[5].new_row);
         assert_eq!(f.panels[4].series[0].y, vec![0.0, 0.5, 0.0]);
         assert_eq!(f.panels[6].series[0].y, vec![20.0, 45.0, 20.0]);
