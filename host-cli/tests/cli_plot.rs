@@ -9,28 +9,7 @@ use std::path::{Path, PathBuf};
 
 mod common;
 
-use common::{fails, json, repo, run_ok as ok, s, Scratch};
-
-const PATTERN: &str = "examples/patterns/quadriceps_ramp_20hz.json";
-
-fn simulate(dir: &Scratch, extra: &[&str]) -> (PathBuf, PathBuf) {
-    let (out, rec) = (dir.out("t.csv"), dir.out("t.mcap"));
-    let pattern = repo(PATTERN);
-    let mut args = vec![
-        "simulate",
-        "--pattern",
-        &pattern,
-        "--duration",
-        "5",
-        "--out",
-        s(&out),
-        "--record",
-        s(&rec),
-    ];
-    args.extend_from_slice(extra);
-    ok(&args);
-    (out, rec)
-}
+use common::{fails, json, repo, run_ok as ok, s, simulate_recorded as simulate, Scratch, PATTERN};
 
 /// Checks a PNG file's structure (signature, IHDR first, IEND last, chunk lengths that
 /// add up), decodes it, and returns its size and the number of pixels that are neither

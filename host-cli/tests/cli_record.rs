@@ -4,32 +4,11 @@
 //! (Pictures: `cli_plot.rs`.)
 
 use std::fs;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 mod common;
 
-use common::{fails, json, repo, run_ok as ok, s, Scratch};
-
-const PATTERN: &str = "examples/patterns/quadriceps_ramp_20hz.json";
-
-fn simulate(dir: &Scratch, extra: &[&str]) -> (PathBuf, PathBuf) {
-    let (out, rec) = (dir.out("t.csv"), dir.out("t.mcap"));
-    let pattern = repo(PATTERN);
-    let mut args = vec![
-        "simulate",
-        "--pattern",
-        &pattern,
-        "--duration",
-        "5",
-        "--out",
-        s(&out),
-        "--record",
-        s(&rec),
-    ];
-    args.extend_from_slice(extra);
-    ok(&args);
-    (out, rec)
-}
+use common::{fails, json, repo, run_ok as ok, s, simulate_recorded as simulate, Scratch, PATTERN};
 
 #[test]
 fn simulate_records_knee_and_muscle_channels() {

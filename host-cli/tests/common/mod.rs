@@ -129,3 +129,27 @@ pub fn fails(args: &[&str], needles: &[&str]) -> Run {
 pub fn json(text: &str) -> serde_json::Value {
     serde_json::from_str(text).unwrap()
 }
+
+/// The demo's pattern (20 Hz quadriceps ramp), as a repository path.
+pub const PATTERN: &str = "examples/patterns/quadriceps_ramp_20hz.json";
+
+/// `myostim simulate` of [`PATTERN`] for 5 s into `dir` with `--record` and `extra`
+/// arguments: the trajectory CSV and the MCAP recording.
+pub fn simulate_recorded(dir: &Scratch, extra: &[&str]) -> (PathBuf, PathBuf) {
+    let (out, rec) = (dir.out("t.csv"), dir.out("t.mcap"));
+    let pattern = repo(PATTERN);
+    let mut args = vec![
+        "simulate",
+        "--pattern",
+        &pattern,
+        "--duration",
+        "5",
+        "--out",
+        s(&out),
+        "--record",
+        s(&rec),
+    ];
+    args.extend_from_slice(extra);
+    run_ok(&args);
+    (out, rec)
+}
