@@ -448,46 +448,35 @@ impl FrameSolver {
         if self.use_fast && self.minimax {
             match self.solve_fast_minimax(d) {
                 Outcome::Optimal { pivots, .. } => {
-                    let activation: Vec<f64> = self.f_x[..nm].to_vec();
-                    return Ok(FrameAnswer {
-                        status: FrameStatus::Solved,
-                        orthosis_nm: project_orthosis(d, &activation),
-                        activation,
-                        iterations: pivots,
-                        fast: true,
-                    });
+                    let activation = self.f_x[..nm].to_vec();
+                    return Ok(FrameAnswer::solved(d, activation, pivots, true));
                 }
                 Outcome::Infeasible { pivots } => {
-                    return Ok(FrameAnswer {
-                        status: FrameStatus::Infeasible,
-                        activation: vec![f64::NAN; nm],
-                        orthosis_nm: vec![f64::NAN; nj],
-                        iterations: pivots,
-                        fast: true,
-                    });
+                    return Ok(FrameAnswer::unsolved(
+                        FrameStatus::Infeasible,
+                        nm,
+                        nj,
+                        pivots,
+                        true,
+                    ));
                 }
                 Outcome::Unknown => {}
             }
         } else if self.use_fast {
             let solved = self.solve_fast(d);
             if solved.is_none() && self.farkas_infeasible() {
-                return Ok(FrameAnswer {
-                    status: FrameStatus::Infeasible,
-                    activation: vec![f64::NAN; nm],
-                    orthosis_nm: vec![f64::NAN; nj],
-                    iterations: crate::coactuation::dense::MAX_NEWTON,
-                    fast: true,
-                });
+                let steps = crate::coactuation::dense::MAX_NEWTON;
+                return Ok(FrameAnswer::unsolved(
+                    FrameStatus::Infeasible,
+                    nm,
+                    nj,
+                    steps,
+                    true,
+                ));
             }
             if let Some(steps) = solved {
-                let activation: Vec<f64> = self.f_x[..nm].to_vec();
-                return Ok(FrameAnswer {
-                    status: FrameStatus::Solved,
-                    orthosis_nm: project_orthosis(d, &activation),
-                    activation,
-                    iterations: steps,
-                    fast: true,
-                });
+                let activation = self.f_x[..nm].to_vec();
+                return Ok(FrameAnswer::solved(d, activation, steps, true));
             }
         }
         self.fill(d);
@@ -535,26 +524,40 @@ impl FrameSolver {
             _ => FrameStatus::Failed,
         };
         if !status.is_solved() {
-            return Ok(FrameAnswer {
-                status,
-                activation: vec![f64::NAN; nm],
-                orthosis_nm: vec![f64::NAN; nj],
-                iterations: sol.iterations,
-                fast: false,
-            });
+            return Ok(FrameAnswer::unsolved(status, nm, nj, sol.iterations, false));
         }
         // Clamp the activations into [0, 1] (interior-point iterates may sit a rounding
         // error outside), then take each orthosis torque from the torque equality, so
         // that the equality holds to rounding; clamp it into its bounds, which moves it
         // by at most the solver's residual (checked by the caller).
         let activation: Vec<f64> = sol.x[..nm].iter().map(|a| a.clamp(0.0, 1.0)).collect();
-        Ok(FrameAnswer {
-            status,
+        let mut answer = FrameAnswer::solved(d, activation, sol.iterations, false);
+        answer.status = status;
+        Ok(answer)
+    }
+}
+
+impl FrameAnswer {
+    /// A solved frame: the activations, and the orthosis torques from the equality.
+    fn solved(d: &FrameData, activation: Vec<f64>, iterations: u32, fast: bool) -> Self {
+        FrameAnswer {
+            status: FrameStatus::Solved,
             orthosis_nm: project_orthosis(d, &activation),
             activation,
-            iterations: sol.iterations,
-            fast: false,
-        })
+            iterations,
+            fast,
+        }
+    }
+
+    /// A frame without a solution (`status` says why): NaN activations and torques.
+    fn unsolved(status: FrameStatus, nm: usize, nj: usize, iterations: u32, fast: bool) -> Self {
+        FrameAnswer {
+            status,
+            activation: vec![f64::NAN; nm],
+            orthosis_nm: vec![f64::NAN; nj],
+            iterations,
+            fast,
+        }
     }
 }
 
