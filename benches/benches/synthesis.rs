@@ -1,7 +1,7 @@
 //! One pattern synthesis on the default knee (n = 20 samples per muscle, 5 s, 20 Hz):
 //! strategy 1 (tracking, weighting1) and strategy 3 (point-to-point), target 45°, as
-//! configured by default and with the alternatives (secant updates or not, paper 1's
-//! 10 % start); and
+//! configured by default and with the alternatives (secant updates, Gauss–Newton without
+//! the quasi-Newton term, paper 1's 10 % start); and
 //! one exact Jacobian of the simulation (40 variables, dual numbers), the unit of work
 //! of every solver iteration: by segments (the solver's) and by plain forward mode
 //! (`_forward`, the previous method). The scipy baseline is `benches/python/synthesis_baseline.py`.
@@ -15,7 +15,7 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use myostim_core::knee::KneeParams;
 use myostim_host::synthesis::problem::Plant;
 use myostim_host::synthesis::{
-    synthesize, InitialGuess, Secant, Strategy, SynthesisOptions, WEIGHTING1,
+    synthesize, InitialGuess, QuasiNewton, Secant, Strategy, SynthesisOptions, WEIGHTING1,
 };
 
 fn options(strategy: Strategy) -> SynthesisOptions {
@@ -34,8 +34,8 @@ fn bench_synthesis(c: &mut Criterion) {
     g.sample_size(10);
     g.measurement_time(Duration::from_secs(20));
     // Each strategy as configured by default (strategy 1: static-inverse start, exact
-    // Jacobians; strategy 3: 10 % start, secant updates between exact Jacobians) and,
-    // side by side in the same run, the alternatives.
+    // Jacobians, Gauss–Newton; strategy 3: 10 % start, exact Jacobians, quasi-Newton
+    // term) and, side by side in the same run, the alternatives.
     let variant = |s: Strategy, secant: Option<Secant>, guess: Option<InitialGuess>| {
         let mut o = options(s);
         if let Some(x) = secant {
@@ -60,10 +60,17 @@ fn bench_synthesis(c: &mut Criterion) {
             "point-to-point",
             variant(Strategy::PointToPoint, None, None),
         ),
-        (
-            "point-to-point_exact_jacobians",
-            variant(Strategy::PointToPoint, Some(Secant::Never), None),
-        ),
+        ("point-to-point_gauss_newton", {
+            let mut o = variant(Strategy::PointToPoint, None, None);
+            o.solver.quasi_newton = QuasiNewton::Never;
+            o
+        }),
+        ("point-to-point_secant", {
+            // The previous default: Gauss–Newton with secant updates.
+            let mut o = variant(Strategy::PointToPoint, Some(Secant::WithConstraints), None);
+            o.solver.quasi_newton = QuasiNewton::Never;
+            o
+        }),
     ];
     for (name, o) in variants {
         let r = synthesize(&params, &o, &mut |_| {}).unwrap();

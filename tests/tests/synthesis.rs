@@ -12,7 +12,8 @@ use myostim_core::knee::KneeParams;
 use myostim_host::supervise;
 use myostim_host::synthesis::problem::Plant;
 use myostim_host::synthesis::{
-    synthesize, Status, Strategy, Synthesis, SynthesisOptions, Weights, WEIGHTING1, WEIGHTING2,
+    synthesize, QuasiNewton, Secant, Status, Strategy, Synthesis, SynthesisOptions, Weights,
+    WEIGHTING1, WEIGHTING2,
 };
 
 const TARGET_DEG: f64 = 45.0;
@@ -409,25 +410,47 @@ fn hamstrings_left_at_the_start_give_the_papers_early_co_contraction() {
     );
 }
 
-/// Co-contraction that pays appears on the default model only when the movement must
-/// brake harder than gravity does: moving 90° → 45° in 1 s (n = 20), strategy 3 uses
-/// the hamstrings to stop at rest on the target (measured mean R_co 0.15), while
-/// tracking the quintic still leaves them off (R_co = 0): the reverse of paper 1's
-/// ordering.
+/// Moving 90° → 45° in 1 s (n = 20) must brake harder than gravity does, yet strategy 3
+/// leaves the hamstrings off: the solver (exact Jacobians, quasi-Newton curvature)
+/// reaches a lower effort without them (cost 0.236069) than the co-contracting pattern
+/// (mean R_co 0.15, cost 0.242433) that the earlier secant-update solver stopped at,
+/// a local minimum. Tracking the quintic leaves them off too.
 #[test]
-fn a_fast_point_to_point_movement_brakes_with_the_hamstrings() {
-    let run = |s: Strategy| {
+fn a_fast_point_to_point_movement_leaves_the_hamstrings_off() {
+    let run = |s: Strategy, old_solver: bool| {
         let mut o = options(s, WEIGHTING1);
         o.duration_s = 1.0;
+        if old_solver {
+            o.solver.secant_updates = Secant::WithConstraints;
+            o.solver.quasi_newton = QuasiNewton::Never;
+        }
         synthesize(&KneeParams::default(), &o, &mut |_| {}).unwrap()
     };
-    let (p2p, track) = (run(Strategy::PointToPoint), run(Strategy::Tracking));
+    let (p2p, track) = (
+        run(Strategy::PointToPoint, false),
+        run(Strategy::Tracking, false),
+    );
     assert_eq!(p2p.status, Status::Converged);
     assert_eq!(p2p.end_conditions_met, Some(true));
     assert_eq!(track.status, Status::Converged);
-    assert!(p2p.criteria.mean_r_co > 0.05, "{:?}", p2p.criteria);
-    assert!(p2p.pulse_widths_us[1].iter().any(|&w| w > 0.0));
+    assert!(
+        p2p.pulse_widths_us[1].iter().all(|&w| w == 0.0),
+        "{:?}",
+        p2p.pulse_widths_us
+    );
+    assert_eq!(p2p.criteria.max_r_co, 0.0, "{:?}", p2p.criteria);
     assert_eq!(track.criteria.max_r_co, 0.0, "{:?}", track.criteria);
+    // The co-contracting pattern of the earlier solver meets the constraints too, at a
+    // cost more than 1 % higher.
+    let old = run(Strategy::PointToPoint, true);
+    assert_eq!(old.end_conditions_met, Some(true));
+    assert!(old.criteria.mean_r_co > 0.05, "{:?}", old.criteria);
+    assert!(
+        old.cost > 1.01 * p2p.cost,
+        "{} against {}",
+        old.cost,
+        p2p.cost
+    );
 }
 
 /// An unreachable target ends as a status, not an error or a hang.

@@ -52,7 +52,7 @@ use crate::{Error, Result};
 
 pub use criteria::Criteria;
 pub use reference::{EnergyOptimal, Reference};
-pub use solver::{Iteration, Secant, Settings, Status};
+pub use solver::{Iteration, QuasiNewton, Secant, Settings, Status};
 
 use problem::Plant;
 use solver::Linearization;

@@ -11,12 +11,15 @@
 //!      max(lo − x, −Δ) ≤ d ≤ min(hi − x, Δ)
 //! ```
 //!
-//! (Gauss–Newton Hessian, trust region Δ in the ∞-norm). The QP is always feasible, so
+//! (Gauss–Newton Hessian, trust region Δ in the ∞-norm; for constrained problems plus a
+//! structured BFGS term `½dᵀBd` for the curvature Gauss–Newton leaves out, above all the
+//! constraints' times their multipliers, see [`QuasiNewton`]). The QP is always feasible, so
 //! a linearisation that cannot meet the constraints still gives a step that reduces
 //! their violation. A step is accepted when the merit `φ = Σ r² + ρ·(Σ|h| + Σ max(0, g))`
 //! falls by at least a tenth of what the linear model predicts; the radius grows after
 //! good steps and shrinks after poor ones. Inequality rows that cannot become active
-//! within the trust region (`g + Σ|G|·Δ ≤ 0`) are left out of the QP.
+//! within the trust region (`g + Σ|G|·Δ ≤ 0`) are left out of the QP, and the others
+//! enter lazily (`qp_step`): the QP's solution is that of the full QP.
 //!
 //! Termination is a [`Status`], never a panic: `Converged` when the predicted decrease
 //! is negligible and every constraint is met within its tolerance (constraints are
@@ -128,6 +131,25 @@ pub struct Settings {
     /// exact ones (sparse Broyden, see [`solve`]) instead of evaluating it again.
     /// Stationarity is only ever declared on an exact Jacobian.
     pub secant_updates: Secant,
+    /// When to add to the QPs' Gauss–Newton Hessian a structured BFGS approximation of
+    /// the rest of the Lagrangian's Hessian (the residuals' and the constraints'
+    /// curvature), updated after every accepted step between exact Jacobians (see
+    /// [`solve`]).
+    pub quasi_newton: QuasiNewton,
+}
+
+/// When the solver adds the quasi-Newton curvature term to its QPs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum QuasiNewton {
+    /// Never: Gauss–Newton only.
+    Never,
+    /// Always.
+    Always,
+    /// Only for problems with constraints (h or g not empty): there the multipliers'
+    /// share of the curvature (`Σ λ∇²h + Σ μ∇²g`), which Gauss–Newton leaves out, makes
+    /// its convergence linear and slow; without constraints the term costs iterations
+    /// (docs/PERFORMANCE.md, "Synthesis").
+    WithConstraints,
 }
 
 /// When the solver uses secant updates between exact Jacobians.
@@ -137,10 +159,9 @@ pub enum Secant {
     Never,
     /// After every well-predicted accepted step.
     Always,
-    /// Only for problems with constraints (h or g not empty), whose QPs and more
-    /// numerous iterations make exact Jacobians the larger cost; without constraints
-    /// the secant model's extra rejected steps cost more than the Jacobians saved
-    /// (docs/PERFORMANCE.md, "Synthesis").
+    /// Only for problems with constraints (h or g not empty). (The default was this
+    /// until the quasi-Newton term: on strategy 3 nearly every secant step is then
+    /// rejected, and it saves no Jacobian; docs/PERFORMANCE.md, "Synthesis".)
     WithConstraints,
 }
 
@@ -153,7 +174,8 @@ impl Default for Settings {
             tolerance: 1e-6,
             initial_penalty: 10.0,
             max_penalty: 1e5,
-            secant_updates: Secant::WithConstraints,
+            secant_updates: Secant::Never,
+            quasi_newton: QuasiNewton::WithConstraints,
         }
     }
 }
@@ -247,10 +269,16 @@ pub fn solve_from(
         Some(l) => l,
         None => problem.evaluate(&x, true)?,
     };
+    let constrained = !(lin.h.is_empty() && lin.g.is_empty());
     let use_secant = match settings.secant_updates {
         Secant::Never => false,
         Secant::Always => true,
-        Secant::WithConstraints => !(lin.h.is_empty() && lin.g.is_empty()),
+        Secant::WithConstraints => constrained,
+    };
+    let use_quasi_newton = match settings.quasi_newton {
+        QuasiNewton::Never => false,
+        QuasiNewton::Always => true,
+        QuasiNewton::WithConstraints => constrained,
     };
     // True while `lin`'s Jacobians are exact (not secant-updated).
     let mut exact = true;
@@ -258,6 +286,11 @@ pub fn solve_from(
     let mut secant_rejections = 0;
     let mut rho = settings.initial_penalty;
     let mut radius = settings.initial_radius;
+    // The last step's size: the reach of the first inequality rows of the next QP.
+    let mut last_step = radius;
+    // The quasi-Newton approximation B of the Lagrangian's Hessian beyond Gauss–Newton
+    // (m × m, symmetric; 0 until the first update).
+    let mut hessian = vec![0.0; m * m];
     let mut status = Status::MaxIterations;
     let mut iterations = 0;
     let mut qp_failures = 0;
@@ -266,12 +299,12 @@ pub fn solve_from(
         iterations = it;
         let merit = lin.merit(rho);
         let qp_started = std::time::Instant::now();
-        let qp = qp_step(&lin, &x, lo, hi, radius, rho, m);
+        let qp = qp_step(&lin, &x, lo, hi, radius, 2.0 * last_step, rho, m, &hessian);
         qp_seconds += qp_started.elapsed().as_secs_f64();
-        let step = match qp {
-            Ok(d) => {
+        let (step, multipliers) = match qp {
+            Ok(q) => {
                 qp_failures = 0;
-                d
+                (q.d, (q.lambda, q.mu_active))
             }
             Err(_) => {
                 // A QP Clarabel cannot solve to accuracy: retry with a smaller region,
@@ -285,8 +318,9 @@ pub fn solve_from(
                 continue;
             }
         };
-        let predicted = merit - model_merit(&lin, &step, rho, m);
+        let predicted = merit - model_merit(&lin, &step, rho, m, &hessian);
         let step_norm = step.iter().fold(0.0f64, |a, d| a.max(d.abs()));
+        last_step = step_norm;
         if predicted <= settings.tolerance * (1.0 + merit.abs()) || step_norm < 1e-9 {
             if !exact {
                 // Stationary on a secant model: decide on the exact one.
@@ -347,8 +381,11 @@ pub fn solve_from(
                     exact = false;
                 }
                 _ => {
-                    lin = problem.evaluate(&x, true)?;
+                    let old = std::mem::replace(&mut lin, problem.evaluate(&x, true)?);
                     evals.0 += 1;
+                    if use_quasi_newton && was_exact {
+                        quasi_newton_update(&mut hessian, &old, &lin, &multipliers, &taken, m);
+                    }
                     exact = true;
                 }
             }
@@ -411,6 +448,66 @@ pub fn solve_from(
     })
 }
 
+/// The structured BFGS update (Dennis, Gay and Welsch) of `b`, the part of the
+/// Lagrangian's Hessian that Gauss–Newton leaves out (`Σ 2rᵢ∇²rᵢ + Σ λ∇²h + Σ μ∇²g`),
+/// after the step `s` from `old` to `new` (both exact linearizations), with the
+/// multipliers (λ, μ) of the step's QP: `y = 2(J₊ − J)ᵀr₊ + (H₊ − H)ᵀλ + (G₊ − G)ᵀμ`,
+/// Powell-damped so that `b` stays positive semi-definite (the QP convex).
+fn quasi_newton_update(
+    b: &mut [f64],
+    old: &Linearization,
+    new: &Linearization,
+    multipliers: &(Vec<f64>, Vec<f64>),
+    s: &[f64],
+    m: usize,
+) {
+    if old.jr.len() != new.jr.len() || old.jh.len() != new.jh.len() || old.jg.len() != new.jg.len()
+    {
+        return;
+    }
+    let mut y = vec![0.0; m];
+    let mut add = |j_new: &[f64], j_old: &[f64], w: &[f64], scale: f64| {
+        for (i, wi) in w.iter().enumerate() {
+            if *wi == 0.0 {
+                continue;
+            }
+            for (a, ya) in y.iter_mut().enumerate() {
+                if let (Some(jn), Some(jo)) = (j_new.get(i * m + a), j_old.get(i * m + a)) {
+                    *ya += scale * (jn - jo) * wi;
+                }
+            }
+        }
+    };
+    add(&new.jr, &old.jr, &new.r, 2.0);
+    add(&new.jh, &old.jh, &multipliers.0, 1.0);
+    add(&new.jg, &old.jg, &multipliers.1, 1.0);
+    let bs: Vec<f64> = (0..m)
+        .map(|a| (0..m).map(|c| b[a * m + c] * s[c]).sum())
+        .collect();
+    let sbs: f64 = s.iter().zip(&bs).map(|(x, y)| x * y).sum();
+    let mut sy: f64 = s.iter().zip(&y).map(|(x, y)| x * y).sum();
+    if sbs > 0.0 && sy < 0.2 * sbs {
+        let theta = 0.8 * sbs / (sbs - sy);
+        for (ya, ba) in y.iter_mut().zip(&bs) {
+            *ya = theta * *ya + (1.0 - theta) * ba;
+        }
+        sy = s.iter().zip(&y).map(|(x, y)| x * y).sum();
+    }
+    let ss: f64 = s.iter().map(|v| v * v).sum();
+    if sy <= 1e-12 * ss.max(1e-300) {
+        return;
+    }
+    for a in 0..m {
+        for c in 0..m {
+            let mut v = b[a * m + c] + y[a] * y[c] / sy;
+            if sbs > 0.0 {
+                v -= bs[a] * bs[c] / sbs;
+            }
+            b[a * m + c] = v;
+        }
+    }
+}
+
 /// Accepted steps whose actual/predicted merit decrease is at least this keep the
 /// secant-updated model; below it the Jacobian is evaluated exactly.
 const SECANT_RATIO: f64 = 0.5;
@@ -443,8 +540,9 @@ fn secant_update(j: &mut [f64], f_old: &[f64], f_new: &[f64], s: &[f64], m: usiz
     }
 }
 
-/// The linear model of the merit at step `d`: Σ (r + J·d)² + ρ·(Σ|h + H·d| + Σ max(0, g + G·d)).
-fn model_merit(lin: &Linearization, d: &[f64], rho: f64, m: usize) -> f64 {
+/// The QP's model of the merit at step `d`:
+/// Σ (r + J·d)² + ½dᵀBd + ρ·(Σ|h + H·d| + Σ max(0, g + G·d)), B the quasi-Newton term.
+fn model_merit(lin: &Linearization, d: &[f64], rho: f64, m: usize, hessian: &[f64]) -> f64 {
     let lin_rows = |v: &[f64], j: &[f64]| -> Vec<f64> {
         v.iter()
             .enumerate()
@@ -454,7 +552,14 @@ fn model_merit(lin: &Linearization, d: &[f64], rho: f64, m: usize) -> f64 {
     let r = lin_rows(&lin.r, &lin.jr);
     let h = lin_rows(&lin.h, &lin.jh);
     let g = lin_rows(&lin.g, &lin.jg);
+    let mut curvature = 0.0;
+    for (a, da) in d.iter().enumerate() {
+        for (b, db) in d.iter().enumerate() {
+            curvature += da * hessian.get(a * m + b).copied().unwrap_or(0.0) * db;
+        }
+    }
     r.iter().map(|v| v * v).sum::<f64>()
+        + 0.5 * curvature
         + rho * (h.iter().map(|v| v.abs()).sum::<f64>() + g.iter().map(|v| v.max(0.0)).sum::<f64>())
 }
 
@@ -463,26 +568,40 @@ fn row(j: &[f64], i: usize, m: usize) -> &[f64] {
 }
 
 /// Solves the QP of one iteration; returns the step d.
+///
+/// The inequality rows enter lazily. Rows that cannot become active within the trust
+/// region (`g + Σ|G|·Δ ≤ 0`) are left out for good; of the others, the QP is first
+/// solved with those that could become active within `reach` (≤ Δ: about the size of
+/// the last step), then every left-out row that the solution violates (`g + G·d > 0`,
+/// to [`LAZY_SLACK`]) is added and the QP solved again, until none is. The last QP is
+/// then the full one's relaxation whose solution meets every left-out row with a zero
+/// slack, so it is the full QP's solution: the result is that of the full QP, at the
+/// cost of QPs with the near-active rows only.
+#[allow(clippy::too_many_arguments)]
 fn qp_step(
     lin: &Linearization,
     x: &[f64],
     lo: &[f64],
     hi: &[f64],
     radius: f64,
+    reach: f64,
     rho: f64,
     m: usize,
-) -> Result<Vec<f64>> {
-    let ne = lin.h.len();
+    hessian: &[f64],
+) -> Result<QpStep> {
+    let spread = |i: usize| row(&lin.jg, i, m).iter().map(|a| a.abs()).sum::<f64>();
     // The inequality rows that could become active within the trust region.
-    let active: Vec<usize> = (0..lin.g.len())
-        .filter(|&i| {
-            let reach: f64 = row(&lin.jg, i, m).iter().map(|a| a.abs()).sum::<f64>() * radius;
-            lin.g[i] + reach > 0.0
-        })
+    let candidates: Vec<usize> = (0..lin.g.len())
+        .filter(|&i| lin.g[i] + spread(i) * radius > 0.0)
         .collect();
-    let ni = active.len();
-    let nv = m + 2 * ne + ni;
-    // P: 2·(JᵀJ + λI) on the d block (upper triangle), λ a small regularisation.
+    let reach = reach.clamp(0.0, radius);
+    let mut working: Vec<usize> = candidates
+        .iter()
+        .copied()
+        .filter(|&i| lin.g[i] + spread(i) * reach > 0.0)
+        .collect();
+    // P: 2·(JᵀJ + λI) on the d block (upper triangle), λ a small regularisation;
+    // q: 2·Jᵀr on d.
     let mut jtj = vec![0.0; m * m];
     for i in 0..lin.r.len() {
         let ri = row(&lin.jr, i, m);
@@ -496,8 +615,83 @@ fn qp_step(
             }
         }
     }
+    // The quasi-Newton term: P/2 = JᵀJ + B/2.
+    for a in 0..m {
+        for b in a..m {
+            jtj[a * m + b] += 0.5 * hessian.get(a * m + b).copied().unwrap_or(0.0);
+        }
+    }
     let trace: f64 = (0..m).map(|a| jtj[a * m + a]).sum();
     let lambda = 1e-9 * (trace / m as f64).max(1e-12) + 1e-12;
+    let grad: Vec<f64> = (0..m)
+        .map(|a| {
+            2.0 * (0..lin.r.len())
+                .map(|i| lin.jr[i * m + a] * lin.r[i])
+                .sum::<f64>()
+        })
+        .collect();
+    loop {
+        let qp = qp_solve(
+            lin, x, lo, hi, radius, rho, m, &jtj, lambda, &grad, &working,
+        )?;
+        let d = &qp.d;
+        let missing: Vec<usize> = candidates
+            .iter()
+            .copied()
+            .filter(|i| !working.contains(i))
+            .filter(|&i| {
+                let gd: f64 = row(&lin.jg, i, m).iter().zip(d).map(|(a, b)| a * b).sum();
+                lin.g[i] + gd > LAZY_SLACK
+            })
+            .collect();
+        if missing.is_empty() {
+            let mut mu = vec![0.0; lin.g.len()];
+            for (&i, &z) in working.iter().zip(&qp.mu_active) {
+                mu[i] = z;
+            }
+            return Ok(QpStep {
+                mu_active: mu,
+                ..qp
+            });
+        }
+        working.extend(missing);
+        working.sort_unstable();
+    }
+}
+
+/// A QP's step and multipliers.
+struct QpStep {
+    /// The step d.
+    d: Vec<f64>,
+    /// Multipliers of the linearized equalities (λ of `∇f + Hᵀλ + Gᵀμ = 0`, f = Σ r²).
+    lambda: Vec<f64>,
+    /// Multipliers of the inequalities (of the working set inside [`qp_solve`]; of every
+    /// row, 0 for those left out, from [`qp_step`]).
+    mu_active: Vec<f64>,
+}
+
+/// A left-out inequality row counts as met by a QP's step when its linearization is at
+/// most this (scaled constraints: 1 is the tolerance).
+const LAZY_SLACK: f64 = 1e-7;
+
+/// The QP of one iteration with the inequality rows `active` (see [`qp_step`]).
+#[allow(clippy::too_many_arguments)]
+fn qp_solve(
+    lin: &Linearization,
+    x: &[f64],
+    lo: &[f64],
+    hi: &[f64],
+    radius: f64,
+    rho: f64,
+    m: usize,
+    jtj: &[f64],
+    lambda: f64,
+    grad: &[f64],
+    active: &[usize],
+) -> Result<QpStep> {
+    let ne = lin.h.len();
+    let ni = active.len();
+    let nv = m + 2 * ne + ni;
     let mut colptr = vec![0usize];
     let mut rowval = Vec::new();
     let mut nzval = Vec::new();
@@ -516,12 +710,7 @@ fn qp_step(
     let p = CscMatrix::new(nv, nv, colptr, rowval, nzval);
     // q: 2·Jᵀr on d, ρ on the slacks.
     let mut q = vec![rho; nv];
-    for (qa, a) in q.iter_mut().zip(0..m) {
-        *qa = 2.0
-            * (0..lin.r.len())
-                .map(|i| lin.jr[i * m + a] * lin.r[i])
-                .sum::<f64>();
-    }
+    q[..m].copy_from_slice(grad);
     // Rows: equalities (zero cone), then inequalities, slack signs and the box
     // (non-negative cone): A·z + s = b.
     let mut rows: Vec<Vec<(usize, f64)>> = Vec::with_capacity(ne + ni + 2 * m + 2 * ne + ni);
@@ -576,7 +765,14 @@ fn qp_step(
         .map_err(|e| Error::Synthesis(format!("QP setup: {e}")))?;
     solver.solve();
     match solver.solution.status {
-        SolverStatus::Solved | SolverStatus::AlmostSolved => Ok(solver.solution.x[..m].to_vec()),
+        SolverStatus::Solved | SolverStatus::AlmostSolved => {
+            let z = &solver.solution.z;
+            Ok(QpStep {
+                d: solver.solution.x[..m].to_vec(),
+                lambda: z[..ne].to_vec(),
+                mu_active: z[ne..ne + ni].to_vec(),
+            })
+        }
         s => Err(Error::Synthesis(format!("QP ended with status {s:?}"))),
     }
 }
@@ -701,6 +897,130 @@ mod tests {
         let (a, b) = (run(true), run(false));
         assert_eq!((a.status, b.status), (Status::Converged, Status::Converged));
         assert!((a.cost - b.cost).abs() < 1e-6, "{a:?} {b:?}");
+    }
+
+    /// Σ (xᵢ − 2)² over 6 variables with 40 dense inequality rows
+    /// `cᵢ·x ≤ 1 + i/10` (cᵢ of mixed signs) and the equality x0² + x1² = 1 (curved: its
+    /// multiplier's curvature is what Gauss–Newton leaves out): enough rows that the
+    /// lazy QP leaves some out.
+    struct ManyRows;
+    impl Problem for ManyRows {
+        fn m(&self) -> usize {
+            6
+        }
+        fn evaluate(&self, x: &[f64], jacobian: bool) -> Result<Linearization> {
+            let coef = |i: usize, a: usize| (((i * 7 + a * 3) % 11) as f64 - 4.0) / 4.0;
+            let mut l = Linearization {
+                r: x.iter().map(|v| v - 2.0).collect(),
+                h: vec![(x[0] * x[0] + x[1] * x[1] - 1.0) / 1e-3],
+                ..Default::default()
+            };
+            for i in 0..40 {
+                l.g.push(
+                    ((0..6).map(|a| coef(i, a) * x[a]).sum::<f64>() - 1.0 - i as f64 / 10.0) / 1e-3,
+                );
+            }
+            if jacobian {
+                for a in 0..6 {
+                    l.jr.extend((0..6).map(|b| if a == b { 1.0 } else { 0.0 }));
+                }
+                l.jh = vec![2.0 * x[0] / 1e-3, 2.0 * x[1] / 1e-3, 0.0, 0.0, 0.0, 0.0];
+                for i in 0..40 {
+                    l.jg.extend((0..6).map(|a| coef(i, a) / 1e-3));
+                }
+            }
+            Ok(l)
+        }
+    }
+
+    #[test]
+    fn the_lazy_qp_equals_the_full_one() {
+        // From a few points and radii, the QP with rows added lazily from an empty
+        // working set (reach 0) gives the step of the QP with every candidate row from
+        // the start (reach = radius), within Clarabel's accuracy (components at the
+        // trust region's edge agree to some 10⁻⁵ of it).
+        let m = 6;
+        let (lo, hi) = (vec![-5.0; m], vec![5.0; m]);
+        let zero = vec![0.0; m * m];
+        let mut compared = 0;
+        for (k, radius) in [0.05, 0.3, 1.0, 3.0].into_iter().enumerate() {
+            let x: Vec<f64> = (0..m).map(|a| ((a + k) % 4) as f64 * 0.4 - 0.5).collect();
+            let lin = ManyRows.evaluate(&x, true).unwrap();
+            let full = qp_step(&lin, &x, &lo, &hi, radius, radius, 100.0, m, &zero).unwrap();
+            let lazy = qp_step(&lin, &x, &lo, &hi, radius, 0.0, 100.0, m, &zero).unwrap();
+            // The ℓ1 terms can make the minimiser a face, so compare the QP's optimal
+            // value (its model of the merit), and check that the lazy step stays in the
+            // region.
+            let (vf, vl) = (
+                model_merit(&lin, &full.d, 100.0, m, &zero),
+                model_merit(&lin, &lazy.d, 100.0, m, &zero),
+            );
+            assert!(
+                (vf - vl).abs() <= 1e-6 * (1.0 + vf.abs()),
+                "radius {radius}: {vf} {vl}"
+            );
+            assert!(lazy.d.iter().all(|v| v.abs() <= radius * (1.0 + 1e-9)));
+            compared += 1;
+        }
+        assert_eq!(compared, 4);
+    }
+
+    /// Σ (xᵢ − 2)² over 3 variables on the circle x0² + x1² = 1: the multiplier's
+    /// curvature (2λ·I on x0, x1) is what Gauss–Newton leaves out.
+    struct Circle;
+    impl Problem for Circle {
+        fn m(&self) -> usize {
+            3
+        }
+        fn evaluate(&self, x: &[f64], jacobian: bool) -> Result<Linearization> {
+            Ok(Linearization {
+                r: x.iter().map(|v| v - 2.0).collect(),
+                jr: if jacobian {
+                    vec![1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+                } else {
+                    vec![]
+                },
+                h: vec![(x[0] * x[0] + x[1] * x[1] - 1.0) / 1e-2],
+                jh: if jacobian {
+                    vec![2.0 * x[0] / 1e-2, 2.0 * x[1] / 1e-2, 0.0]
+                } else {
+                    vec![]
+                },
+                ..Default::default()
+            })
+        }
+    }
+
+    #[test]
+    fn quasi_newton_reaches_a_curved_constrained_minimum_that_gauss_newton_does_not() {
+        let run = |q: QuasiNewton| {
+            solve(
+                &Circle,
+                &[1.0, 0.0, 0.0],
+                &[-5.0; 3],
+                &[5.0; 3],
+                &Settings {
+                    max_iterations: 200,
+                    max_radius: 5.0,
+                    quasi_newton: q,
+                    ..Default::default()
+                },
+                &mut |_| {},
+            )
+            .unwrap()
+        };
+        let (gn, qn) = (run(QuasiNewton::Never), run(QuasiNewton::Always));
+        // The minimum: x0 = x1 = 1/√2, x2 = 2; cost 2·(2 − 1/√2)².
+        let exact = 2.0 * (2.0 - 0.5f64.sqrt()).powi(2);
+        assert_eq!(qn.status, Status::Converged, "{qn:?}");
+        assert!(qn.violation <= 1.0, "{qn:?}");
+        assert!((qn.cost - exact).abs() <= 1e-6 * exact, "{qn:?}");
+        // Gauss–Newton, which leaves out the constraint's curvature, is still far from
+        // it after as many iterations.
+        assert!(
+            gn.cost - exact > 100.0 * (qn.cost - exact).abs(),
+            "Gauss–Newton {gn:?}"
+        );
     }
 
     /// x0 = 1 and x0 = 2 at once: infeasible, reported as a status.
