@@ -286,7 +286,9 @@ pub fn solve_from(
     let mut secant_rejections = 0;
     let mut rho = settings.initial_penalty;
     let mut radius = settings.initial_radius;
-    // The last step's size: the reach of the first inequality rows of the next QP.
+    // The last step's size: half of it is the reach of the first inequality rows of the
+    // next QP (smaller working sets and a few more lazy re-solves cost less than larger
+    // ones).
     let mut last_step = radius;
     // The quasi-Newton approximation B of the Lagrangian's Hessian beyond Gauss–Newton
     // (m × m, symmetric; 0 until the first update).
@@ -299,7 +301,7 @@ pub fn solve_from(
         iterations = it;
         let merit = lin.merit(rho);
         let qp_started = std::time::Instant::now();
-        let qp = qp_step(&lin, &x, lo, hi, radius, 2.0 * last_step, rho, m, &hessian);
+        let qp = qp_step(&lin, &x, lo, hi, radius, 0.5 * last_step, rho, m, &hessian);
         qp_seconds += qp_started.elapsed().as_secs_f64();
         let (step, multipliers) = match qp {
             Ok(q) => {
@@ -756,9 +758,14 @@ fn qp_solve(
     } else {
         vec![NonnegativeConeT(rows.len())]
     };
+    // Without iterative refinement of the KKT solves: the step need not be more accurate
+    // than the actual merit decrease can tell, and on strategy 3 the refinement took
+    // about a third of the QP time for the same iterations and cost
+    // (docs/PERFORMANCE.md, "Synthesis").
     let settings = DefaultSettingsBuilder::default()
         .verbose(false)
         .max_iter(100)
+        .iterative_refinement_enable(false)
         .build()
         .map_err(|e| Error::Synthesis(format!("QP settings: {e}")))?;
     let mut solver = DefaultSolver::new(&p, &q, &a_mat, &b, &cones, settings)
