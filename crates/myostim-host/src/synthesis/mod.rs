@@ -817,6 +817,43 @@ fn fixed_reference(o: &SynthesisOptions, rest_deg: f64, times: &[f64]) -> Option
     }
 }
 
+/// The solver rounds of one synthesis (first solve, polish rounds, tight
+/// continuation), their iterations numbered on from round to round, and their totals.
+#[derive(Default)]
+struct Rounds {
+    history: Vec<Iteration>,
+    iterations: usize,
+    evaluations: (usize, usize),
+    qp_seconds: f64,
+}
+
+impl Rounds {
+    /// One more round: [`solver::solve_from`], its iterations added to the totals.
+    fn solve(
+        &mut self,
+        problem: &dyn solver::Problem,
+        x0: &[f64],
+        lin0: Option<solver::Linearization>,
+        (lo, hi): (&[f64], &[f64]),
+        settings: &Settings,
+        progress: &mut dyn FnMut(&Iteration),
+    ) -> Result<solver::Solution> {
+        let offset = self.iterations;
+        let history = &mut self.history;
+        let sol = solver::solve_from(problem, x0, lin0, lo, hi, settings, &mut |it| {
+            let mut it = *it;
+            it.iteration += offset;
+            history.push(it);
+            progress(&it);
+        })?;
+        self.iterations += sol.iterations;
+        self.evaluations.0 += sol.evaluations.0;
+        self.evaluations.1 += sol.evaluations.1;
+        self.qp_seconds += sol.qp_seconds;
+        Ok(sol)
+    }
+}
+
 /// Runs a synthesis: `progress` is called after every solver iteration.
 pub fn synthesize(
     params: &KneeParams<f64>,
@@ -837,7 +874,7 @@ pub fn synthesize(
     let constraints = problem.constraints;
     let mut lo = vec![LOWER; m];
     let mut hi = vec![1.0; m];
-    let mut history = Vec::new();
+    let mut rounds = Rounds::default();
     // The first solve and the polish rounds stop at a looser tolerance (at most
     // POLISH_TOLERANCE); the last round is then continued at the asked one from its
     // final (exact) linearization.
@@ -845,16 +882,10 @@ pub fn synthesize(
         tolerance: o.solver.tolerance.max(POLISH_TOLERANCE),
         ..o.solver
     };
-    let mut sol = solver::solve(&problem, &x0, &lo, &hi, &loose, &mut |it| {
-        history.push(*it);
-        progress(it);
-    })?;
+    let mut sol = rounds.solve(&problem, &x0, None, (&lo, &hi), &loose, progress)?;
     // Polish: a width that rounds to 0 µs delivers no pulse, a jump of the model
     // (α(0⁺) > 0). Fix those samples off and solve again from where the solver ended,
     // until the set of samples off no longer grows (at most three rounds).
-    let mut iterations = sol.iterations;
-    let mut evaluations = sol.evaluations;
-    let mut qp_seconds = sol.qp_seconds;
     for _ in 0..3 {
         let off: Vec<bool> = sol
             .x
@@ -885,16 +916,7 @@ pub fn synthesize(
             initial_radius: 0.05,
             ..loose
         };
-        sol = solver::solve(&problem, &x_start, &lo, &hi, &polish, &mut |it| {
-            let mut it = *it;
-            it.iteration += iterations;
-            history.push(it);
-            progress(&it);
-        })?;
-        iterations += sol.iterations;
-        evaluations.0 += sol.evaluations.0;
-        evaluations.1 += sol.evaluations.1;
-        qp_seconds += sol.qp_seconds;
+        sol = rounds.solve(&problem, &x_start, None, (&lo, &hi), &polish, progress)?;
     }
     if sol.status == Status::Converged && loose.tolerance > o.solver.tolerance {
         let x_last = sol.x.clone();
@@ -903,17 +925,14 @@ pub fn synthesize(
             initial_radius: 0.05,
             ..o.solver
         };
-        sol = solver::solve_from(&problem, &x_last, Some(lin), &lo, &hi, &tight, &mut |it| {
-            let mut it = *it;
-            it.iteration += iterations;
-            history.push(it);
-            progress(&it);
-        })?;
-        iterations += sol.iterations;
-        evaluations.0 += sol.evaluations.0;
-        evaluations.1 += sol.evaluations.1;
-        qp_seconds += sol.qp_seconds;
+        sol = rounds.solve(&problem, &x_last, Some(lin), (&lo, &hi), &tight, progress)?;
     }
+    let Rounds {
+        history,
+        iterations,
+        evaluations,
+        qp_seconds,
+    } = rounds;
 
     // The pattern, with whole-µs widths as the supervisor delivers them.
     let n = o.n_samples;
