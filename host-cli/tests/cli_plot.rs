@@ -9,7 +9,10 @@ use std::path::{Path, PathBuf};
 
 mod common;
 
-use common::{fails, json, repo, run_ok as ok, s, simulate_recorded as simulate, Scratch, PATTERN};
+use common::{
+    fails, json, repo, run_ok as ok, s, simulate_recorded as simulate, simulate_to, Scratch,
+    PATTERN,
+};
 
 /// Checks a PNG file's structure (signature, IHDR first, IEND last, chunk lengths that
 /// add up), decodes it, and returns its size and the number of pixels that are neither
@@ -94,19 +97,8 @@ fn plot_draws_trajectories_patterns_pulses_and_opensim_tables() {
     let (csv, _) = simulate(&d, &["--quiet"]);
     // A trajectory in JSON, with a reference column added.
     let tj = d.out("t.json");
+    simulate_to(&tj, &["--format", "json", "-q"]);
     let pattern = repo(PATTERN);
-    ok(&[
-        "simulate",
-        "--pattern",
-        &pattern,
-        "--duration",
-        "5",
-        "--out",
-        s(&tj),
-        "--format",
-        "json",
-        "-q",
-    ]);
     let mut v = json(&fs::read_to_string(&tj).unwrap());
     let n = v["columns"]["t_s"].as_array().unwrap().len();
     v["columns"]["reference_knee_flexion_deg"] = serde_json::json!(vec![40.0; n]);

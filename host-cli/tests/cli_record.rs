@@ -8,7 +8,10 @@ use std::path::Path;
 
 mod common;
 
-use common::{fails, json, repo, run_ok as ok, s, simulate_recorded as simulate, Scratch, PATTERN};
+use common::{
+    fails, json, repo, run_ok as ok, s, simulate_recorded as simulate, simulate_to, Scratch,
+    PATTERN,
+};
 
 #[test]
 fn simulate_records_knee_and_muscle_channels() {
@@ -134,19 +137,7 @@ fn failed_record_leaves_no_file() {
 fn simulate_writes_an_opensim_motion() {
     let d = Scratch::new("rec", "mot");
     let mot = d.out("t.mot");
-    let pattern = repo(PATTERN);
-    ok(&[
-        "simulate",
-        "--pattern",
-        &pattern,
-        "--duration",
-        "5",
-        "--out",
-        s(&mot),
-        "--format",
-        "mot",
-        "-q",
-    ]);
+    simulate_to(&mot, &["--format", "mot", "-q"]);
     let text = fs::read_to_string(&mot).unwrap();
     assert!(text.starts_with("myostim knee simulation\nversion=1\nnRows=5001\nnColumns=16\ninDegrees=yes\nendheader\ntime\tknee_angle_r\tknee_flexion_deg\t"), "{}", &text[..200]);
     let t = myostim_host::opensim::StoTable::load(&mot).unwrap();

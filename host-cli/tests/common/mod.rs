@@ -133,10 +133,8 @@ pub fn json(text: &str) -> serde_json::Value {
 /// The demo's pattern (20 Hz quadriceps ramp), as a repository path.
 pub const PATTERN: &str = "examples/patterns/quadriceps_ramp_20hz.json";
 
-/// `myostim simulate` of [`PATTERN`] for 5 s into `dir` with `--record` and `extra`
-/// arguments: the trajectory CSV and the MCAP recording.
-pub fn simulate_recorded(dir: &Scratch, extra: &[&str]) -> (PathBuf, PathBuf) {
-    let (out, rec) = (dir.out("t.csv"), dir.out("t.mcap"));
+/// `myostim simulate` of [`PATTERN`] for 5 s into `out` with the `extra` arguments.
+pub fn simulate_to(out: &Path, extra: &[&str]) -> Run {
     let pattern = repo(PATTERN);
     let mut args = vec![
         "simulate",
@@ -145,11 +143,18 @@ pub fn simulate_recorded(dir: &Scratch, extra: &[&str]) -> (PathBuf, PathBuf) {
         "--duration",
         "5",
         "--out",
-        s(&out),
-        "--record",
-        s(&rec),
+        s(out),
     ];
     args.extend_from_slice(extra);
-    run_ok(&args);
+    run_ok(&args)
+}
+
+/// [`simulate_to`] `dir` with `--record` and `extra` arguments: the trajectory CSV and
+/// the MCAP recording.
+pub fn simulate_recorded(dir: &Scratch, extra: &[&str]) -> (PathBuf, PathBuf) {
+    let (out, rec) = (dir.out("t.csv"), dir.out("t.mcap"));
+    let mut args = vec!["--record", s(&rec)];
+    args.extend_from_slice(extra);
+    simulate_to(&out, &args);
     (out, rec)
 }
