@@ -192,7 +192,7 @@ impl SynthesisCost {
     /// The smallest width (µs) the solver uses (a width of exactly 0 is no pulse).
     #[getter]
     fn lower_us(&self) -> f64 {
-        self.inner.lower_bound() * self.inner.pw_max_us[0]
+        self.inner.lower_bound_us()
     }
 
     /// The cost at pulse widths `pw_us` (µs).

@@ -12,8 +12,7 @@ use myostim_core::knee::KneeParams;
 use myostim_host::supervise;
 use myostim_host::synthesis::problem::Plant;
 use myostim_host::synthesis::{
-    synthesize, QuasiNewton, Secant, Status, Strategy, Synthesis, SynthesisOptions, Weights,
-    WEIGHTING1, WEIGHTING2,
+    synthesize, Status, Strategy, Synthesis, SynthesisOptions, Weights, WEIGHTING1, WEIGHTING2,
 };
 
 const TARGET_DEG: f64 = 45.0;
@@ -339,20 +338,69 @@ fn strategy_2_reference_lowers_f_traj() {
     assert!(e.f_traj_j <= e.f_traj_quintic_j, "{e:?}");
 }
 
-/// Paper 1's co-contraction finding on the default model, as it is (docs/synthesis.md,
-/// "Co-contraction"): at the paper's 5 s every strategy and both weightings leave the
-/// hamstrings off (every width 0 µs, R_co = 0 throughout), because the quintic's
-/// torque need is almost static (J·θ̈ ≤ 0.06 N·m against up to 8 N·m of gravity) and
-/// gravity brakes the extension: a hamstring torque would have to be cancelled by
-/// more quadriceps effort.
+/// Mean R_co over `[from, to)` s of a synthesis's 1 ms trajectory.
+fn mean_r_co(s: &Synthesis, from: f64, to: f64) -> f64 {
+    use myostim_host::synthesis::criteria;
+    let r = criteria::r_co_series(&s.trajectory);
+    let v: Vec<f64> = s
+        .trajectory
+        .t_s
+        .iter()
+        .zip(&r)
+        .filter(|(t, _)| **t >= from && **t < to)
+        .map(|(_, r)| *r)
+        .collect();
+    v.iter().sum::<f64>() / v.len() as f64
+}
+
+/// Paper 1 Fig. 3d and 5a (docs/synthesis.md, "Co-contraction"): tracking the quintic
+/// co-contracts, the two torques close at first and the quadriceps' then bigger. The
+/// quintic needs less than 0.2 N·m for its first 0.6 s, less than the quadriceps' floor
+/// (α(1 µs) = 0.025 already: about 0.2 N·m near 90°); the hamstrings balance the excess.
+/// Measured: R_co 0.82 over 0–0.5 s, 0.02 over 3–5 s, mean 0.159; hamstrings 36 µs in
+/// the first sample; cost 1.29225 against 1.31600 with the floor samples off.
 #[test]
-fn at_5_s_the_hamstrings_stay_off() {
-    for s in [
-        tracking(),
-        tracking_w2(),
-        optimal_trajectory(),
-        point_to_point(),
-    ] {
+fn tracking_co_contracts_where_the_quadriceps_floor_exceeds_the_need() {
+    let t = tracking();
+    let early = mean_r_co(t, 0.0, 0.5);
+    let late = mean_r_co(t, 3.0, 5.0);
+    assert!(early > 0.6, "R_co over the first 0.5 s {early}");
+    assert!(late < 0.1 && late < 0.2 * early, "R_co over 3-5 s {late}");
+    assert!(t.criteria.mean_r_co > 0.1, "{:?}", t.criteria);
+    assert!(
+        t.pulse_widths_us[1][0] >= 10.0,
+        "{:?}",
+        t.pulse_widths_us[1]
+    );
+    // The polished candidate (floor samples off, hamstrings off) costs more.
+    let p = t.polish.expect("tracking has widths on the floor");
+    assert!(!p.kept_polished, "{p:?}");
+    assert!(p.polished.0 > 1.01 * p.first.0, "{p:?}");
+    assert!(p.samples_off >= 20, "{p:?}");
+}
+
+/// Paper 1 Fig. 4: weighting2 lowers the co-contraction (to none here: the effort
+/// weighted 10× makes the floor pulses dearer than the error they remove).
+#[test]
+fn weighting2_lowers_co_contraction() {
+    let (w1, w2) = (tracking(), tracking_w2());
+    assert!(
+        w2.criteria.mean_r_co < 0.5 * w1.criteria.mean_r_co,
+        "{} against {}",
+        w2.criteria.mean_r_co,
+        w1.criteria.mean_r_co
+    );
+}
+
+/// Not paper 1's finding (it reports strategy 2's torques close over the first
+/// 0.5 s): strategy 2's energy-optimal reference leaves 90° sooner than the quintic
+/// (it needs 0.2 N·m at 0.35 s, the quintic at 0.6 s), so its optimum turns the
+/// quadriceps' first sample off instead and leaves the hamstrings off; the
+/// co-contracting candidate costs more (measured 1.15282 against 1.12942). Strategy 3
+/// has no reference to follow near 90° and leaves them off too.
+#[test]
+fn strategy_2_and_3_leave_the_hamstrings_off() {
+    for s in [optimal_trajectory(), point_to_point()] {
         let name = s.strategy.name();
         assert!(
             s.pulse_widths_us[1].iter().all(|&w| w == 0.0),
@@ -360,76 +408,25 @@ fn at_5_s_the_hamstrings_stay_off() {
             s.pulse_widths_us[1]
         );
         assert_eq!(s.criteria.max_r_co, 0.0, "{name}");
+        let p = s.polish.expect("widths on the floor");
+        assert!(p.kept_polished && p.polished.0 < p.first.0, "{name}: {p:?}");
     }
-}
-
-/// What paper 1 shows for strategy 1 (the two torques close during the first second)
-/// is what the hamstrings give when left at the paper's 10 % start (42 µs) under
-/// strategy 1's quadriceps pattern: R_co is a ratio, high where both torques are small
-/// (near 90°, where gravity needs almost no quadriceps torque). On the default model
-/// this is far from optimal: E_mus hardly changes (within 2 %) but the RMS tracking
-/// error is over 5 times the optimum's (measured: mean R_co 0.20, 0.55 over the
-/// first second, RMS 1.10° against 0.125°).
-#[test]
-fn hamstrings_left_at_the_start_give_the_papers_early_co_contraction() {
-    use myostim_host::pattern::StimPattern;
-    use myostim_host::simulate::{simulate_knee, SimOptions};
-    use myostim_host::synthesis::criteria;
-    let t = tracking();
-    let mut arrays = t.pattern.to_arrays();
-    for ch in arrays.iter_mut().filter(|c| c.muscle == "hamstrings") {
-        ch.pulse_width_us = vec![42.0; ch.t_s.len()];
-    }
-    let pattern = StimPattern::from_arrays(5.0, arrays).unwrap();
-    let traj = simulate_knee(
-        &KneeParams::default(),
-        &pattern,
-        5.0,
-        &SimOptions::default(),
-    )
-    .unwrap();
-    let c = criteria::criteria(&traj, t.reference.as_ref());
-    let r = criteria::r_co_series(&traj);
-    let early: Vec<f64> = traj
-        .t_s
-        .iter()
-        .zip(&r)
-        .filter(|(t, _)| **t <= 1.0)
-        .map(|(_, r)| *r)
-        .collect();
-    let early_mean = early.iter().sum::<f64>() / early.len() as f64;
-    assert!(early_mean > 0.4, "R_co over the first second {early_mean}");
-    assert!(c.mean_r_co > 0.1, "{c:?}");
-    assert!(
-        (c.e_mus - t.criteria.e_mus).abs() < 0.02 * t.criteria.e_mus,
-        "{c:?}"
-    );
-    assert!(
-        c.rms_error_deg.unwrap() > 5.0 * t.criteria.rms_error_deg.unwrap(),
-        "{c:?}"
-    );
 }
 
 /// Moving 90° → 45° in 1 s (n = 20) must brake harder than gravity does, yet strategy 3
 /// leaves the hamstrings off: the solver (exact Jacobians, quasi-Newton curvature)
 /// reaches a lower effort without them (cost 0.236069) than the co-contracting pattern
-/// (mean R_co 0.15, cost 0.242433) that the earlier secant-update solver stopped at,
-/// a local minimum. Tracking the quintic leaves them off too.
+/// (mean R_co 0.15, cost 0.242433) that an earlier secant-update solver stopped at,
+/// a local minimum. Tracking the quintic in 1 s leaves them off too: its torque need
+/// exceeds the quadriceps' floor almost at once.
 #[test]
-fn a_fast_point_to_point_movement_leaves_the_hamstrings_off() {
-    let run = |s: Strategy, old_solver: bool| {
+fn a_fast_movement_leaves_the_hamstrings_off() {
+    let run = |s: Strategy| {
         let mut o = options(s, WEIGHTING1);
         o.duration_s = 1.0;
-        if old_solver {
-            o.solver.secant_updates = Secant::WithConstraints;
-            o.solver.quasi_newton = QuasiNewton::Never;
-        }
         synthesize(&KneeParams::default(), &o, &mut |_| {}).unwrap()
     };
-    let (p2p, track) = (
-        run(Strategy::PointToPoint, false),
-        run(Strategy::Tracking, false),
-    );
+    let (p2p, track) = (run(Strategy::PointToPoint), run(Strategy::Tracking));
     assert_eq!(p2p.status, Status::Converged);
     assert_eq!(p2p.end_conditions_met, Some(true));
     assert_eq!(track.status, Status::Converged);
@@ -440,17 +437,7 @@ fn a_fast_point_to_point_movement_leaves_the_hamstrings_off() {
     );
     assert_eq!(p2p.criteria.max_r_co, 0.0, "{:?}", p2p.criteria);
     assert_eq!(track.criteria.max_r_co, 0.0, "{:?}", track.criteria);
-    // The co-contracting pattern of the earlier solver meets the constraints too, at a
-    // cost more than 1 % higher.
-    let old = run(Strategy::PointToPoint, true);
-    assert_eq!(old.end_conditions_met, Some(true));
-    assert!(old.criteria.mean_r_co > 0.05, "{:?}", old.criteria);
-    assert!(
-        old.cost > 1.01 * p2p.cost,
-        "{} against {}",
-        old.cost,
-        p2p.cost
-    );
+    assert!(p2p.cost < 0.2365, "{}", p2p.cost);
 }
 
 /// An unreachable target ends as a status, not an error or a hang.

@@ -360,6 +360,24 @@ pub struct Synthesis {
     pub end_conditions_met: Option<bool>,
     /// Strategy 2: the reference's optimisation.
     pub energy_optimal: Option<EnergyOptimal>,
+    /// The zero-width polish: its candidate and which one was kept (`None` when no
+    /// width rested on its lower bound).
+    pub polish: Option<Polish>,
+}
+
+/// The zero-width polish of a synthesis ([`synthesize`]): the first solve, every
+/// sample not off (each at least [`MIN_WIDTH_US`]), against the polished solve, the
+/// samples whose widths rested on that floor fixed off (no pulses).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Polish {
+    /// The first solve's cost and largest constraint violation (in tolerances).
+    pub first: (f64, f64),
+    /// The polished solve's cost and largest constraint violation (in tolerances).
+    pub polished: (f64, f64),
+    /// Samples (of all muscles) the polished solve has off.
+    pub samples_off: usize,
+    /// Whether the polished solve was kept (else the first).
+    pub kept_polished: bool,
 }
 
 /// Checks the options; every problem names the setting and its allowed range.
@@ -513,7 +531,7 @@ fn pw_max(params: &KneeParams<f64>, o: &SynthesisOptions) -> Result<[f64; 2]> {
 }
 
 /// The synthesis problem handed to the solver.
-#[derive(Debug)]
+#[derive(Debug, Clone)]
 struct Synth {
     plant: Plant,
     /// Reference angle (°) on the grid rows (strategies with a reference).
@@ -657,7 +675,12 @@ impl CostFunction {
         let rest = params.joint.rest_angle.to_degrees();
         let t = &o.task;
         // The grid times of the simulation's output (as the solver sees them).
-        let mut x0 = vec![o.initial_fraction.max(LOWER); m];
+        let mut x0: Vec<f64> = (0..m)
+            .map(|i| {
+                o.initial_fraction
+                    .max(MIN_WIDTH_US / pw_max_us[plant.muscle_of(i)])
+            })
+            .collect();
         let grid_t = plant.grid_times();
         let mut energy_optimal = None;
         let mut grid_ref = fixed_reference(o, rest, &grid_t);
@@ -718,9 +741,10 @@ impl CostFunction {
         self.pw_max_us[self.problem.plant.muscle_of(i).min(1)]
     }
 
-    /// The solver's lower bound on every normalised width (see [`LOWER`]).
-    pub fn lower_bound(&self) -> f64 {
-        LOWER
+    /// The solver's lower bound on the width of a sample that is not off (µs): the
+    /// smallest width the pattern delivers (see [`MIN_WIDTH_US`]).
+    pub fn lower_bound_us(&self) -> f64 {
+        MIN_WIDTH_US
     }
 
     /// The cost (eq. 11, 13 or 18; deg²·s + s) at the pulse widths `pw_us` (µs,
@@ -763,7 +787,7 @@ fn held_angles(plant: &Plant) -> Result<Vec<(f64, f64)>> {
     };
     (0..HELD_WIDTHS)
         .map(|i| {
-            let x = (i as f64 / (HELD_WIDTHS - 1) as f64).max(LOWER);
+            let x = (i as f64 / (HELD_WIDTHS - 1) as f64).max(MIN_WIDTH_US / plant.pw_max_us[0]);
             let o = hold.outputs(&[x])?;
             let tail: Vec<f64> = o
                 .t_s
@@ -782,7 +806,7 @@ fn held_angles(plant: &Plant) -> Result<Vec<(f64, f64)>> {
 /// table of [`held_angles`] (held angles fall with x); the table's ends beyond it.
 fn static_inverse(held: &[(f64, f64)], target_deg: f64) -> f64 {
     let (Some(first), Some(last)) = (held.first(), held.last()) else {
-        return LOWER;
+        return 0.0;
     };
     if target_deg >= first.1 {
         return first.0;
@@ -872,7 +896,11 @@ pub fn synthesize(
     let m = problem.plant.m();
     let t = &o.task;
     let constraints = problem.constraints;
-    let mut lo = vec![LOWER; m];
+    // A sample that is not off delivers at least MIN_WIDTH_US; one that is off (fixed
+    // below) none.
+    let mut lo: Vec<f64> = (0..m)
+        .map(|i| MIN_WIDTH_US / pw_max_us[problem.plant.muscle_of(i)])
+        .collect();
     let mut hi = vec![1.0; m];
     let mut rounds = Rounds::default();
     // The first solve and the polish rounds stop at a looser tolerance (at most
@@ -883,40 +911,71 @@ pub fn synthesize(
         ..o.solver
     };
     let mut sol = rounds.solve(&problem, &x0, None, (&lo, &hi), &loose, progress)?;
-    // Polish: a width that rounds to 0 µs delivers no pulse, a jump of the model
-    // (α(0⁺) > 0). Fix those samples off and solve again from where the solver ended,
-    // until the set of samples off no longer grows (at most three rounds).
+    // Polish: the model jumps at 0 (a sample of width 0 delivers no pulse, one of
+    // MIN_WIDTH_US already recruits α(0⁺) > 0), so a width resting on its lower bound
+    // may do better off. Fix every such sample off and solve again from where the
+    // solver ended, until the set of samples off no longer grows (at most three
+    // rounds). Then keep whichever of the first solve and the polished one is better:
+    // turning floor pulses off can cost more than it saves (a tracking quadriceps that
+    // needs less torque than its floor gives is balanced by the hamstrings instead).
+    let mut polished: Option<(Synth, Vec<f64>, Vec<f64>, solver::Solution)> = None;
     for _ in 0..3 {
-        let off: Vec<bool> = sol
+        let (p, last) = match &polished {
+            Some((p, _, _, s)) => (p, s),
+            None => (&problem, &sol),
+        };
+        let off: Vec<bool> = last
             .x
             .iter()
             .enumerate()
             .map(|(i, &xi)| {
-                problem.plant.is_off(i)
-                    || (xi * pw_max_us[problem.plant.muscle_of(i)]).round() == 0.0
+                p.plant.is_off(i) || (xi * pw_max_us[p.plant.muscle_of(i)]).round() <= MIN_WIDTH_US
             })
             .collect();
-        if off == problem.plant.off || off.iter().all(|&f| !f) {
+        if off == p.plant.off || off.iter().all(|&f| !f) {
             break;
         }
+        let mut trial = p.clone();
+        let (mut lo_t, mut hi_t) = (lo.clone(), hi.clone());
         for (i, &f) in off.iter().enumerate() {
             if f {
-                lo[i] = 0.0;
-                hi[i] = 0.0;
+                lo_t[i] = 0.0;
+                hi_t[i] = 0.0;
             }
         }
-        problem.plant.off = off;
-        let x_start: Vec<f64> = sol
+        trial.plant.off = off;
+        let x_start: Vec<f64> = last
             .x
             .iter()
             .enumerate()
-            .map(|(i, &xi)| if problem.plant.is_off(i) { 0.0 } else { xi })
+            .map(|(i, &xi)| if trial.plant.is_off(i) { 0.0 } else { xi })
             .collect();
         let polish = Settings {
             initial_radius: 0.05,
             ..loose
         };
-        sol = rounds.solve(&problem, &x_start, None, (&lo, &hi), &polish, progress)?;
+        let next = rounds.solve(&trial, &x_start, None, (&lo_t, &hi_t), &polish, progress)?;
+        polished = Some((trial, lo_t, hi_t, next));
+    }
+    let mut polish = None;
+    if let Some((p, lo_p, hi_p, s)) = polished {
+        // Better: within the constraints' tolerances where the other is not, or as
+        // feasible (or not) and lower in cost.
+        let feasible = |s: &solver::Solution| s.violation <= 1.0;
+        let better = match (feasible(&s), feasible(&sol)) {
+            (true, false) => true,
+            (false, true) => false,
+            _ => s.cost < sol.cost,
+        };
+        polish = Some(Polish {
+            first: (sol.cost, sol.violation),
+            polished: (s.cost, s.violation),
+            samples_off: p.plant.off.iter().filter(|&&f| f).count(),
+            kept_polished: better,
+        });
+        if better {
+            (problem, lo, hi, sol) = (p, lo_p, hi_p, s);
+        }
     }
     if sol.status == Status::Converged && loose.tolerance > o.solver.tolerance {
         let x_last = sol.x.clone();
@@ -1017,6 +1076,7 @@ pub fn synthesize(
         supervisor: check,
         end_conditions_met,
         energy_optimal,
+        polish,
     })
 }
 
@@ -1029,10 +1089,11 @@ const POLISH_TOLERANCE: f64 = 1e-3;
 /// with their number; the verified 1 ms trajectory is checked at every row.
 const PATH_STRIDE: usize = 5;
 
-/// The optimiser's lower bound on x: a pulse of 4·10⁻⁴ µs at PWmax = 420 µs. The
-/// simulation treats a width of exactly 0 as no pulse (a jump in the model), so the
-/// optimiser stays just above it; the result rounds it to 0.
-const LOWER: f64 = 1e-6;
+/// The smallest width (µs) of a sample that is not off: the pattern's widths are whole
+/// µs, as the supervisor delivers them, so 1 µs is the least pulse there is. A width of
+/// exactly 0 is no pulse (the model jumps there: α(0⁺) > 0); which samples are off is
+/// decided by the polish rounds of [`synthesize`].
+pub const MIN_WIDTH_US: f64 = 1.0;
 
 impl Synthesis {
     /// The report as JSON: settings, status, criteria, widths, supervisor, history and
@@ -1057,6 +1118,14 @@ impl Synthesis {
                 "clamped_or_rate_limited": self.supervisor.clamps,
                 "refused": self.supervisor.refusals,
             },
+            "zero_width_polish": self.polish.map(|p| serde_json::json!({
+                "first_cost": p.first.0,
+                "first_violation_tolerances": p.first.1,
+                "polished_cost": p.polished.0,
+                "polished_violation_tolerances": p.polished.1,
+                "polished_samples_off": p.samples_off,
+                "kept": if p.kept_polished { "polished" } else { "first" },
+            })),
             "energy_optimal_reference": self.energy_optimal.as_ref().map(|e| serde_json::json!({
                 "coefficients": e.coefficients,
                 "F_traj_quintic_J": e.f_traj_quintic_j,
