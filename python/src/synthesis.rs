@@ -99,6 +99,20 @@ fn result<'py>(py: Python<'py>, s: Synthesis) -> PyResult<Bound<'py, PyDict>> {
     sup.set_item("clamped_or_rate_limited", s.supervisor.clamps)?;
     sup.set_item("refused", s.supervisor.refusals)?;
     out.set_item("supervisor", sup)?;
+    let polish = match s.polish {
+        Some(p) => {
+            let d = PyDict::new(py);
+            d.set_item("first_cost", p.first.0)?;
+            d.set_item("first_violation", p.first.1)?;
+            d.set_item("polished_cost", p.polished.0)?;
+            d.set_item("polished_violation", p.polished.1)?;
+            d.set_item("polished_samples_off", p.samples_off)?;
+            d.set_item("kept", if p.kept_polished { "polished" } else { "first" })?;
+            Some(d)
+        }
+        None => None,
+    };
+    out.set_item("polish", polish)?;
     out.set_item("pattern", Pattern { inner: s.pattern })?;
     Ok(out)
 }

@@ -51,6 +51,22 @@ def test_cost_matches_the_solvers_final_cost(model: myostim.KneeModel, quad: dic
     assert cost(cost.initial_us) > c
 
 
+def test_tracking_co_contracts_at_first(model: myostim.KneeModel) -> None:
+    # Paper 1 Fig. 3d: the quadriceps' floor (1 µs) gives more torque than the quintic
+    # needs near 90°; the hamstrings balance it (docs/synthesis.md, "Co-contraction").
+    r = myostim.synthesize(model, strategy="tracking")
+    t, r_co = r["trajectory"]["t_s"], r["criteria"]["R_co"]
+    assert r_co[t < 0.5].mean() > 0.6
+    assert r_co[t >= 3.0].mean() < 0.1
+    assert r["pulse_width_us"]["hamstrings"][0] >= 10.0
+    assert r["polish"]["kept"] == "first"
+    assert r["polish"]["polished_cost"] > 1.01 * r["polish"]["first_cost"]
+    assert abs(r["cost"] - r["polish"]["first_cost"]) < 0.01 * r["cost"]
+    # widths not off deliver at least 1 µs
+    w = np.concatenate(list(r["pulse_width_us"].values()))
+    assert np.all((w == 0.0) | (w >= 1.0))
+
+
 def test_bad_requests_raise_synthesis_error(model: myostim.KneeModel) -> None:
     with pytest.raises(myostim.SynthesisError, match="duration_s = 0"):
         myostim.synthesize(model, duration_s=0.0)

@@ -355,7 +355,7 @@ fn mean_r_co(s: &Synthesis, from: f64, to: f64) -> f64 {
 
 /// Paper 1 Fig. 3d and 5a (docs/synthesis.md, "Co-contraction"): tracking the quintic
 /// co-contracts, the two torques close at first and the quadriceps' then bigger. The
-/// quintic needs less than 0.2 N·m for its first 0.6 s, less than the quadriceps' floor
+/// quintic needs less than 0.2 N·m for its first 0.56 s, less than the quadriceps' floor
 /// (α(1 µs) = 0.025 already: about 0.2 N·m near 90°); the hamstrings balance the excess.
 /// Measured: R_co 0.82 over 0–0.5 s, 0.02 over 3–5 s, mean 0.159; hamstrings 36 µs in
 /// the first sample; cost 1.29225 against 1.31600 with the floor samples off.
@@ -394,7 +394,7 @@ fn weighting2_lowers_co_contraction() {
 
 /// Not paper 1's finding (it reports strategy 2's torques close over the first
 /// 0.5 s): strategy 2's energy-optimal reference leaves 90° sooner than the quintic
-/// (it needs 0.2 N·m at 0.35 s, the quintic at 0.6 s), so its optimum turns the
+/// (it needs 0.2 N·m from 0.385 s, the quintic from 0.56 s), so its optimum turns the
 /// quadriceps' first sample off instead and leaves the hamstrings off; the
 /// co-contracting candidate costs more (measured 1.15282 against 1.12942). Strategy 3
 /// has no reference to follow near 90° and leaves them off too.

@@ -336,8 +336,11 @@ def synthesize(
     final_angle_deg, final_velocity_deg_s, max_speed_deg_s), ``status`` ("converged",
     "infeasible", "stalled", "max_iterations", "subproblem_failed"), ``iterations``,
     ``cost``, ``violation`` (in tolerances), ``end_conditions_met`` (strategy 3),
-    ``pulse_width_us`` (per muscle) and ``supervisor`` (pulses, refused, clamped).
-    Weights: (w_err, w_q, w_h), the error term in deg²·s. Raises SynthesisError for
+    ``pulse_width_us`` (per muscle), ``supervisor`` (pulses, refused, clamped) and
+    ``polish`` (None, or the zero-width polish: first_cost, first_violation,
+    polished_cost, polished_violation, polished_samples_off, kept "first" or
+    "polished"; widths not off are at least 1 µs). Weights: (w_err, w_q, w_h), the
+    error term in deg²·s. Raises SynthesisError for
     invalid requests; failure to converge is a status."""
 
 class SynthesisCost:
