@@ -16,6 +16,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+use crate::args;
 use crate::errors::to_py;
 
 /// `[item][frame]` → a (frames, items) array.
@@ -199,7 +200,7 @@ fn coactuate<'py>(
 fn coactuation_frame<'py>(
     py: Python<'py>,
     data: PathBuf,
-    frame: usize,
+    frame: &Bound<'py, PyAny>,
     cost: &str,
     delta: f64,
     orthosis_max_nm: Vec<f64>,
@@ -208,6 +209,10 @@ fn coactuation_frame<'py>(
     assist: bool,
     force_model: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
+    // The host reports a frame beyond the cycle as a co-actuation error.
+    let frame = args::unsigned(frame, "frame", |m| {
+        to_py(myostim_host::Error::Coactuation(m))
+    })?;
     let opts = options(cost, delta, orthosis_max_nm, assist, force_model)?;
     let ds = load(data, muscles, kinematics)?;
     let cap = capacity(&ds);

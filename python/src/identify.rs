@@ -10,6 +10,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+use crate::args;
 use crate::errors::to_py;
 use crate::KneeModel;
 
@@ -39,15 +40,26 @@ fn identify_py(
 /// `noise` is `"none"`, `"realistic"`, or a dict overriding some of `angle_deg`,
 /// `torque_N_m`, `plateau_torque_N_m`, `length_m` (standard deviations) of no noise.
 #[pyfunction]
-#[pyo3(name = "simulate_protocol", signature = (model, out, *, noise=None, seed=1, later_fcm_factor=0.75))]
+#[pyo3(
+    name = "simulate_protocol",
+    signature = (model, out, *, noise=None, seed=None, later_fcm_factor=0.75),
+    text_signature = "(model, out, *, noise=None, seed=1, later_fcm_factor=0.75)"
+)]
 fn simulate_protocol_py(
     py: Python<'_>,
     model: &KneeModel,
     out: PathBuf,
     noise: Option<&Bound<'_, PyAny>>,
-    seed: u64,
+    seed: Option<&Bound<'_, PyAny>>,
     later_fcm_factor: f64,
 ) -> PyResult<()> {
+    // Every u64 is a seed: out of that range is a plain ValueError.
+    let seed = args::unsigned_or(
+        seed,
+        "seed",
+        ProtocolOptions::default().seed,
+        args::value_error,
+    )?;
     let mut n = Noise::NONE;
     if let Some(spec) = noise {
         if let Ok(name) = spec.extract::<String>() {

@@ -2,6 +2,7 @@
 //! and Python values to the host's types and back, and turns the host's errors into
 //! myostim's exception classes; it computes nothing itself.
 
+mod args;
 mod coactuation;
 mod errors;
 mod identify;
@@ -84,20 +85,31 @@ impl KneeModel {
     /// keyed by unit-carrying column names (as the CLI's CSV).
     // The arguments are the Python signature's keywords.
     #[allow(clippy::too_many_arguments)]
-    #[pyo3(signature = (pattern, duration_s, *, step_us=1000, output_every=1, initial_angle_deg=None, precision="f64"))]
+    #[pyo3(
+        signature = (pattern, duration_s, *, step_us=None, output_every=None, initial_angle_deg=None, precision="f64"),
+        text_signature = "($self, pattern, duration_s, *, step_us=1000, output_every=1, initial_angle_deg=None, precision='f64')"
+    )]
     fn simulate<'py>(
         &self,
         py: Python<'py>,
         pattern: &Pattern,
         duration_s: f64,
-        step_us: u64,
-        output_every: u32,
+        step_us: Option<&Bound<'py, PyAny>>,
+        output_every: Option<&Bound<'py, PyAny>>,
         initial_angle_deg: Option<f64>,
         precision: &str,
     ) -> PyResult<Bound<'py, PyDict>> {
+        // The host reports these settings' range errors as SimulationError.
+        let settings = |m| to_py(myostim_host::Error::Settings(m));
+        let d = SimOptions::default();
         let options = SimOptions {
-            step_us,
-            output_every,
+            step_us: args::unsigned_or(step_us, "step_us", d.step_us, settings)?,
+            output_every: args::unsigned_or(
+                output_every,
+                "output_every",
+                d.output_every,
+                settings,
+            )?,
             initial_angle_deg,
         };
         let params = self.params;
@@ -142,6 +154,22 @@ fn values(obj: &Bound<'_, PyAny>, what: &str, muscle: &str) -> PyResult<Vec<f64>
         ))
     })?;
     Ok(arr.as_array().to_vec())
+}
+
+/// One of a channel's train integers (`burst`, `interphase_gap_us`, …), `default` when
+/// absent; wrong, it is named with its channel (PatternError for a value out of the
+/// type's range, TypeError for a non-int).
+fn train_int<T: args::Unsigned>(
+    spec: &Bound<'_, PyMapping>,
+    muscle: &str,
+    k: &str,
+    default: T,
+) -> PyResult<T> {
+    if !spec.contains(k)? {
+        return Ok(default);
+    }
+    let name = format!("pattern: channel '{muscle}': {k}");
+    args::unsigned(&spec.get_item(k)?, &name, PatternError::new_err)
 }
 
 /// A stimulation pattern: per muscle, piecewise-constant samples of pulse width (µs),
@@ -202,28 +230,18 @@ impl Pattern {
                 let v = spec.get_item(k)?;
                 values(&v, k, &muscle)
             };
-            let shape_default = TrainShape::default();
-            let int = |k: &str, default: u32| -> PyResult<u32> {
-                if !spec.contains(k)? {
-                    return Ok(default);
-                }
-                spec.get_item(k)?.extract::<u32>().map_err(|_| {
-                    PatternError::new_err(format!(
-                        "pattern: channel '{muscle}': {k} must be a whole number ≥ 0"
-                    ))
-                })
-            };
-            let small = |k: &str, default: u8| -> PyResult<u8> {
-                u8::try_from(int(k, u32::from(default))?).map_err(|_| {
-                    PatternError::new_err(format!("pattern: channel '{muscle}': {k} is too large"))
-                })
-            };
+            let d = TrainShape::default();
             let train = TrainShape {
-                burst: small("burst", shape_default.burst)?,
-                burst_spacing_us: int("burst_spacing_us", shape_default.burst_spacing_us)?,
-                ramp_up_pulses: small("ramp_up_pulses", shape_default.ramp_up_pulses)?,
-                ramp_down_pulses: small("ramp_down_pulses", shape_default.ramp_down_pulses)?,
-                interphase_gap_us: int("interphase_gap_us", shape_default.interphase_gap_us)?,
+                burst: train_int(spec, &muscle, "burst", d.burst)?,
+                burst_spacing_us: train_int(spec, &muscle, "burst_spacing_us", d.burst_spacing_us)?,
+                ramp_up_pulses: train_int(spec, &muscle, "ramp_up_pulses", d.ramp_up_pulses)?,
+                ramp_down_pulses: train_int(spec, &muscle, "ramp_down_pulses", d.ramp_down_pulses)?,
+                interphase_gap_us: train_int(
+                    spec,
+                    &muscle,
+                    "interphase_gap_us",
+                    d.interphase_gap_us,
+                )?,
             };
             arrays.push(ChannelArrays {
                 train,

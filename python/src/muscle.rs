@@ -14,6 +14,7 @@ use numpy::{AllowTypeChange, PyArray1, PyArrayLike1};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+use crate::args;
 use crate::errors::{to_py, InversionError, MuscleError};
 
 type Arr<'py> = PyArrayLike1<'py, f64, AllowTypeChange>;
@@ -150,7 +151,10 @@ fn ding_force<'py>(
 #[pyfunction]
 #[pyo3(signature = (t_s, activation, *, frequency_hz=None, intensity=None,
     max_frequency_hz=100.0, threshold=20.0, saturation=60.0, fusion_frequency_hz=30.0,
-    a2=2.5, r_hz=15.0, te_s=0.025, t_rise_s=0.015, t_fall_s=0.050, smoothing=0))]
+    a2=2.5, r_hz=15.0, te_s=0.025, t_rise_s=0.015, t_fall_s=0.050, smoothing=None),
+    text_signature = "(t_s, activation, *, frequency_hz=None, intensity=None, \
+    max_frequency_hz=100.0, threshold=20.0, saturation=60.0, fusion_frequency_hz=30.0, \
+    a2=2.5, r_hz=15.0, te_s=0.025, t_rise_s=0.015, t_fall_s=0.05, smoothing=0)")]
 #[allow(clippy::too_many_arguments)]
 fn invert_activation<'py>(
     py: Python<'py>,
@@ -167,8 +171,11 @@ fn invert_activation<'py>(
     te_s: f64,
     t_rise_s: f64,
     t_fall_s: f64,
-    smoothing: usize,
+    smoothing: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
+    // Any half-width is valid (the window shrinks near the ends): out of usize is a
+    // plain ValueError.
+    let smoothing: usize = args::unsigned_or(smoothing, "smoothing", 0, args::value_error)?;
     let model = hammerstein(
         threshold,
         saturation,

@@ -13,6 +13,7 @@ use numpy::PyArray1;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
+use crate::args;
 use crate::errors::{to_py, LimitsError};
 use crate::Pattern;
 
@@ -182,18 +183,25 @@ impl PyLimits {
 
     /// One channel's limits as a dict keyed by the file's keys (units in the names:
     /// `max_amplitude_mA`, `max_phase_width_us`, `max_train_s`, …).
-    fn channel<'py>(&self, py: Python<'py>, index: i64) -> PyResult<Bound<'py, PyDict>> {
+    fn channel<'py>(
+        &self,
+        py: Python<'py>,
+        index: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyDict>> {
         let n = usize::from(self.inner.channel_count);
-        let c = usize::try_from(index)
-            .ok()
-            .filter(|&i| i < n)
-            .and_then(|i| self.inner.channels.get(i))
-            .ok_or_else(|| {
-                LimitsError::new_err(format!(
-                    "channel {index}: the limits have {n} channels in use (0–{})",
-                    n.saturating_sub(1)
-                ))
-            })?;
+        let out_of_range = || {
+            LimitsError::new_err(format!(
+                "channel {index}: the limits have {n} channels in use (0–{})",
+                n.saturating_sub(1)
+            ))
+        };
+        let i: usize = args::unsigned(index, "index", |_| out_of_range())?;
+        let c = self
+            .inner
+            .channels
+            .get(i)
+            .filter(|_| i < n)
+            .ok_or_else(out_of_range)?;
         let out = PyDict::new(py);
         for (k, v) in limits::channel_values(c) {
             out.set_item(k, v)?;
@@ -264,25 +272,6 @@ fn str_array<'py>(py: Python<'py>, items: Vec<&str>) -> PyResult<Bound<'py, PyAn
     np.call_method("array", (items,), Some(&kwargs))
 }
 
-/// The player tick as the host takes it (µs, `u32`): a Python int outside that range
-/// (negative, or above 2³² − 1 µs) is the same settings error as a zero tick, naming
-/// the value, rather than pyo3's bare `OverflowError`.
-fn tick(value: &Bound<'_, PyAny>) -> PyResult<u32> {
-    if let Ok(t) = value.extract::<u32>() {
-        return Ok(t);
-    }
-    if value.is_instance_of::<pyo3::types::PyInt>() {
-        return Err(to_py(myostim_host::Error::Settings(format!(
-            "player tick {value} µs: it must be between 1 and {} µs",
-            u32::MAX
-        ))));
-    }
-    Err(pyo3::exceptions::PyTypeError::new_err(format!(
-        "tick_us must be an int (µs), not {}",
-        value.get_type().name()?
-    )))
-}
-
 /// Runs the core's scheduler and safety supervisor over `pattern` (within `limits`,
 /// default the built-in surface limits; a simulated clock ticking every `tick_us` µs
 /// and feeding the watchdog), exactly as the stimulator does.
@@ -298,7 +287,9 @@ fn py_supervise<'py>(
     limits: Option<&PyLimits>,
     tick_us: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let tick_us = tick_us.map_or(Ok(DEFAULT_TICK_US), tick)?;
+    let tick_us = args::unsigned_or(tick_us, "tick_us", DEFAULT_TICK_US, |m| {
+        to_py(myostim_host::Error::Settings(m))
+    })?;
     let l = or_default(limits);
     let p = pattern.inner.clone();
     let r = py

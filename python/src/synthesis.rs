@@ -6,6 +6,7 @@ use numpy::{AllowTypeChange, PyArray1, PyArrayLike1};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+use crate::args;
 use crate::errors::to_py;
 use crate::{KneeModel, Pattern};
 
@@ -27,24 +28,36 @@ fn weights(obj: &Bound<'_, PyAny>) -> PyResult<Weights> {
     Weights::parse(&text).map_err(to_py)
 }
 
-#[allow(clippy::too_many_arguments)]
+/// The host's range errors of these arguments are SynthesisError.
+fn synthesis_error(message: String) -> PyErr {
+    to_py(myostim_host::Error::Synthesis(message))
+}
+
+/// The options from the Python arguments; `n_samples` and `max_iterations` not given
+/// are the host's defaults (20 and 60, as the text signatures show).
 fn options(
     strategy: &str,
     w: &Bound<'_, PyAny>,
-    n_samples: usize,
+    n_samples: Option<&Bound<'_, PyAny>>,
     duration_s: f64,
     target_deg: f64,
-    max_iterations: usize,
+    max_iterations: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<SynthesisOptions> {
+    let d = SynthesisOptions::default();
     let mut o = SynthesisOptions {
         strategy: Strategy::parse(strategy).map_err(to_py)?,
         weights: weights(w)?,
-        n_samples,
+        n_samples: args::unsigned_or(n_samples, "n_samples", d.n_samples, synthesis_error)?,
         duration_s,
-        ..Default::default()
+        ..d
     };
     o.task.final_angle_deg = target_deg;
-    o.solver.max_iterations = max_iterations;
+    o.solver.max_iterations = args::unsigned_or(
+        max_iterations,
+        "max_iterations",
+        o.solver.max_iterations,
+        synthesis_error,
+    )?;
     Ok(o)
 }
 
@@ -121,16 +134,19 @@ fn result<'py>(py: Python<'py>, s: Synthesis) -> PyResult<Bound<'py, PyDict>> {
 /// `status`, `iterations`, and more (see the stubs).
 #[allow(clippy::too_many_arguments)]
 #[pyfunction]
-#[pyo3(signature = (model, *, strategy="tracking", weights=None, n_samples=20, duration_s=5.0, target_deg=45.0, max_iterations=60))]
+#[pyo3(
+    signature = (model, *, strategy="tracking", weights=None, n_samples=None, duration_s=5.0, target_deg=45.0, max_iterations=None),
+    text_signature = "(model, *, strategy='tracking', weights=None, n_samples=20, duration_s=5.0, target_deg=45.0, max_iterations=60)"
+)]
 fn synthesize<'py>(
     py: Python<'py>,
     model: &KneeModel,
     strategy: &str,
     weights: Option<&Bound<'py, PyAny>>,
-    n_samples: usize,
+    n_samples: Option<&Bound<'py, PyAny>>,
     duration_s: f64,
     target_deg: f64,
-    max_iterations: usize,
+    max_iterations: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let default_w = "weighting1".into_pyobject(py)?.into_any();
     let w = weights.unwrap_or(&default_w);
@@ -161,19 +177,23 @@ struct SynthesisCost {
 impl SynthesisCost {
     #[allow(clippy::too_many_arguments)]
     #[new]
-    #[pyo3(signature = (model, *, strategy="tracking", weights=None, n_samples=20, duration_s=5.0, target_deg=45.0))]
+    #[pyo3(
+        signature = (model, *, strategy="tracking", weights=None, n_samples=None, duration_s=5.0, target_deg=45.0),
+        text_signature = "(model, *, strategy='tracking', weights=None, n_samples=20, duration_s=5.0, target_deg=45.0)"
+    )]
     fn new(
         py: Python<'_>,
         model: &KneeModel,
         strategy: &str,
         weights: Option<&Bound<'_, PyAny>>,
-        n_samples: usize,
+        n_samples: Option<&Bound<'_, PyAny>>,
         duration_s: f64,
         target_deg: f64,
     ) -> PyResult<Self> {
         let default_w = "weighting1".into_pyobject(py)?.into_any();
         let w = weights.unwrap_or(&default_w);
-        let o = options(strategy, w, n_samples, duration_s, target_deg, 1)?;
+        // The cost does not iterate: the solver's settings stay the defaults.
+        let o = options(strategy, w, n_samples, duration_s, target_deg, None)?;
         CostFunction::new(&model.params, &o)
             .map(|inner| SynthesisCost { inner })
             .map_err(to_py)

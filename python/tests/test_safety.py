@@ -146,7 +146,7 @@ def test_supervise_tick_is_a_keyword_and_the_gil_is_released():
     with pytest.raises(myostim.SimulationError, match="tick 0"):
         myostim.supervise(pattern, tick_us=0)
     for bad in (-1, 2**32, 10**30):
-        with pytest.raises(myostim.SimulationError, match=f"tick {bad} µs"):
+        with pytest.raises(myostim.SimulationError, match=f"tick_us = {bad}: must be"):
             myostim.supervise(pattern, tick_us=bad)
     with pytest.raises(TypeError, match="tick_us must be an int"):
         myostim.supervise(pattern, tick_us=1.5)  # type: ignore[arg-type]
