@@ -144,7 +144,8 @@ fn derivatives_match_finite_differences() {
 /// The segment-wise Jacobian (dual runs resumed at every sample start, chained by the
 /// state transitions) against the plain forward-mode one (the whole run in dual
 /// numbers), with samples fixed off (some widths 0: no pulses), every hamstrings
-/// sample off (an inert muscle, whose state is not seeded), and for the quadriceps
+/// sample off (an inert muscle, whose state is not seeded), every sample before the
+/// last four off (leading segments without derivatives), and for the quadriceps
 /// alone: equal
 /// within 1e-9 of the largest entry (only the order of the sums differs).
 #[test]
@@ -153,6 +154,9 @@ fn segment_jacobian_equals_the_forward_one() {
         (true, vec![]),
         (true, vec![0, 3, 4, 21, 22, 39]),
         (true, (20..40).chain([1, 2]).collect()),
+        // Strategy 3's polished pattern: the hamstrings and the first 16 quadriceps
+        // samples off (leading segments in which nothing acts, not run in dual numbers).
+        (true, (0..16).chain(20..40).collect()),
         (false, vec![2]),
     ] {
         let mut p = plant(hamstrings);

@@ -343,7 +343,20 @@ impl Plant {
         let seeded: Vec<usize> = (0..STATE)
             .filter(|&c| !(c >= 2 && inert[(c - 2) / 3]))
             .collect();
+        // The leading segments in which no width acts (every sample before the first
+        // pulse fixed off, as after strategy 3's zero-width polish) have no derivatives
+        // at all: ∂state/∂x is 0 at their start and nothing acts in them, so it stays 0.
+        // Their rows are 0 and they are not run in dual numbers.
+        let quiet = act.iter().take_while(|a| a.is_empty()).count();
         let run = |k: usize| {
+            if k < quiet {
+                let rows = row_segment.iter().filter(|&&s| s == k).count();
+                return Ok(Segment {
+                    rows: vec![([[0.0; STATE]; 2], Vec::new()); rows],
+                    phi: [[0.0; STATE]; STATE],
+                    s: Vec::new(),
+                });
+            }
             let seeded: &[usize] = if k > 0 { &seeded } else { &[] };
             let most = act[k].len().max(1);
             if seeded.len() + most <= SMALL_K {
