@@ -539,6 +539,36 @@ struct Synth {
     weights: Weights,
     /// Strategy 3's constraints: (θf, θ̇f, θmin, θmax, θ̇max, dir, tol_a, tol_v).
     constraints: Option<PointConstraints>,
+    /// The last evaluation without derivatives, recorded: the solver evaluates a trial
+    /// point without them and, when it accepts the step, again with them at the same
+    /// point, which then needs no second f64 run.
+    last: LastRun,
+}
+
+/// [`Synth::last`]: empty again in a clone (whose plant may differ).
+#[derive(Debug, Default)]
+struct LastRun(std::sync::Mutex<Option<problem::Recorded>>);
+
+impl Clone for LastRun {
+    fn clone(&self) -> Self {
+        LastRun::default()
+    }
+}
+
+impl LastRun {
+    /// The recorded run at exactly `x`, if it is the last one (taken out).
+    fn take_at(&self, x: &[f64]) -> Option<problem::Recorded> {
+        let mut last = self.0.lock().ok()?;
+        match last.take() {
+            Some(r) if r.x() == x => Some(r),
+            _ => None,
+        }
+    }
+    fn put(&self, run: problem::Recorded) {
+        if let Ok(mut last) = self.0.lock() {
+            *last = Some(run);
+        }
+    }
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -560,10 +590,17 @@ impl solver::Problem for Synth {
 
     fn evaluate(&self, x: &[f64], jacobian: bool) -> Result<Linearization> {
         let m = self.plant.m();
+        let with_jacobian;
+        let mut run = None;
         let o = if jacobian {
-            self.plant.outputs_with_jacobian(x)?
+            let rec = match self.last.take_at(x) {
+                Some(r) => r,
+                None => self.plant.recorded(x)?,
+            };
+            with_jacobian = self.plant.jacobian_of(rec)?;
+            &with_jacobian
         } else {
-            self.plant.outputs(x)?
+            run.insert(self.plant.recorded(x)?).outputs()
         };
         let rows = o.t_s.len();
         let mut l = Linearization::default();
@@ -625,6 +662,9 @@ impl solver::Problem for Synth {
                     l.jg.extend(grad(&o.d_velocity, k, c.direction / c.tol_v));
                 }
             }
+        }
+        if let Some(r) = run {
+            self.last.put(r);
         }
         Ok(l)
     }
@@ -721,6 +761,7 @@ impl CostFunction {
             reference: grid_ref.as_ref().map(|r| r.angle_deg.clone()),
             weights: o.weights,
             constraints,
+            last: LastRun::default(),
         };
         Ok(CostFunction {
             problem,
@@ -1138,5 +1179,45 @@ impl Synthesis {
             })).collect::<Vec<_>>(),
             "series": self.report_series(),
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use solver::Problem;
+
+    /// The recorded plain run that a later evaluation with derivatives reuses
+    /// ([`LastRun`]) gives that evaluation exactly (bit for bit) what a fresh one
+    /// gives, at the same point; at another point it is not used.
+    #[test]
+    fn a_reused_plain_run_gives_the_fresh_linearization() {
+        let o = SynthesisOptions {
+            strategy: Strategy::PointToPoint,
+            ..Default::default()
+        };
+        let setup = CostFunction::new(&KneeParams::default(), &o).unwrap();
+        let m = setup.problem.m();
+        let x1: Vec<f64> = (0..m).map(|i| 0.1 + 0.02 * (i % 20) as f64).collect();
+        let x2: Vec<f64> = x1.iter().map(|v| v + 0.05).collect();
+        let same = |a: &Linearization, b: &Linearization| {
+            a.r == b.r && a.jr == b.jr && a.h == b.h && a.jh == b.jh && a.g == b.g && a.jg == b.jg
+        };
+        for (plain_at, jacobian_at) in [(&x1, &x1), (&x1, &x2)] {
+            let fresh = setup.problem.clone().evaluate(jacobian_at, true).unwrap();
+            assert!(!fresh.jr.is_empty() && !fresh.jg.is_empty());
+            let p = setup.problem.clone();
+            let plain = p.evaluate(plain_at, false).unwrap();
+            assert!(plain.jr.is_empty());
+            let reused = p.evaluate(jacobian_at, true).unwrap();
+            assert!(
+                same(&fresh, &reused),
+                "plain run at x1, Jacobian at {}",
+                if plain_at == jacobian_at { "x1" } else { "x2" }
+            );
+            if plain_at == jacobian_at {
+                assert!(plain.r == fresh.r && plain.h == fresh.h && plain.g == fresh.g);
+            }
+        }
     }
 }

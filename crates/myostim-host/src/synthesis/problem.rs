@@ -127,6 +127,30 @@ pub struct Outputs {
     pub d_velocity: Vec<f64>,
 }
 
+/// A plain (f64) run of a [`Plant`], recorded for [`Plant::jacobian_of`].
+#[derive(Debug, Clone)]
+pub struct Recorded {
+    /// The widths it ran (normalised).
+    x: Vec<f64>,
+    /// Its outputs (no derivatives).
+    outputs: Outputs,
+    /// The state at every segment start.
+    checkpoints: Vec<KneeState<f64>>,
+    /// The segment of every grid row (`usize::MAX` for row 0).
+    row_segment: Vec<usize>,
+}
+
+impl Recorded {
+    /// The widths it ran (normalised, x = PW/PWmax).
+    pub fn x(&self) -> &[f64] {
+        &self.x
+    }
+    /// Its outputs, without derivatives.
+    pub fn outputs(&self) -> &Outputs {
+        &self.outputs
+    }
+}
+
 impl Plant {
     /// The number of variables.
     pub fn m(&self) -> usize {
@@ -273,20 +297,33 @@ impl Plant {
     /// those of the f64 run. Falls back to the forward method when a sample start is
     /// not on the integration step grid.
     pub fn outputs_with_jacobian(&self, x: &[f64]) -> Result<Outputs> {
-        let m = self.m();
+        self.jacobian_of(self.recorded(x)?)
+    }
+
+    /// The segment boundaries of [`Plant::outputs_with_jacobian`] (the sample starts
+    /// and the end, µs), or `None` when a sample start is not on the integration step
+    /// grid.
+    fn segment_bounds(&self) -> Option<Vec<u64>> {
         let step = self.step_us.max(1);
         let starts: Vec<u64> = (0..self.n).map(|j| self.sample_start_us(j)).collect();
         if starts.iter().any(|s| s % step != 0) {
-            return self.outputs_with_jacobian_forward(x);
+            return None;
         }
-        // Segment boundaries: the sample starts and the end.
-        let mut bounds = starts.clone();
+        let mut bounds = starts;
         bounds.push(self.duration_us);
         bounds.dedup();
-        let segments = bounds.len() - 1;
-        let every = u64::from(self.grid_steps.max(1));
-        let deg = 180.0 / core::f64::consts::PI;
+        Some(bounds)
+    }
 
+    /// The f64 run at `x` with what [`Plant::jacobian_of`] needs to add the exact
+    /// Jacobians (the state at every segment start): its outputs
+    /// ([`Recorded::outputs`]) are those of [`Plant::outputs`], bit for bit. A solver
+    /// that evaluates a trial point without derivatives and then, the step accepted,
+    /// with them, runs the simulation in f64 once.
+    pub fn recorded(&self, x: &[f64]) -> Result<Recorded> {
+        let bounds = self.segment_bounds().unwrap_or_default();
+        let segments = bounds.len().saturating_sub(1);
+        let every = u64::from(self.grid_steps.max(1));
         // The f64 run: outputs, the state at every segment start, and each row's
         // segment.
         let mut o = Outputs::default();
@@ -318,6 +355,37 @@ impl Plant {
             }
             Ok(())
         })?;
+        Ok(Recorded {
+            x: x.to_vec(),
+            outputs: o,
+            checkpoints,
+            row_segment,
+        })
+    }
+
+    /// The outputs of a [`Plant::recorded`] run of this plant with their exact
+    /// Jacobians, by segments (see [`Plant::outputs_with_jacobian`]).
+    pub fn jacobian_of(&self, run: Recorded) -> Result<Outputs> {
+        let Some(bounds) = self.segment_bounds() else {
+            return self.outputs_with_jacobian_forward(&run.x);
+        };
+        let m = self.m();
+        let segments = bounds.len() - 1;
+        let Recorded {
+            x,
+            outputs: mut o,
+            checkpoints,
+            row_segment,
+        } = run;
+        if x.len() != m || checkpoints.len() != segments {
+            return Err(Error::Synthesis(format!(
+                "internal: a recorded run of {} variables and {} segments for a plant of {m} and {segments}",
+                x.len(),
+                checkpoints.len()
+            )));
+        }
+        let x = x.as_slice();
+        let deg = 180.0 / core::f64::consts::PI;
         let rows = o.t_s.len();
         o.d_angle = vec![0.0; rows * m];
         o.d_velocity = vec![0.0; rows * m];
