@@ -956,11 +956,15 @@ pub fn synthesize(
     // MIN_WIDTH_US already recruits α(0⁺) > 0), so a width resting on its lower bound
     // may do better off. Fix every such sample off and solve again from where the
     // solver ended, until the set of samples off no longer grows (at most three
-    // rounds). Then keep whichever of the first solve and the polished one is better:
-    // turning floor pulses off can cost more than it saves (a tracking quadriceps that
-    // needs less torque than its floor gives is balanced by the hamstrings instead).
+    // rounds). A polish round but the last ends as soon as a step brings a free sample
+    // down onto the floor (`Settings::stop_near_lower_bound`): the next round fixes it
+    // off (strategy 3: the first polish round otherwise spent 3 Jacobians and the
+    // penalty's rise to 10⁵ stuck on such floor pulses before ending infeasible). Then
+    // keep whichever of the first solve and the polished one is better: turning floor
+    // pulses off can cost more than it saves (a tracking quadriceps that needs less
+    // torque than its floor gives is balanced by the hamstrings instead).
     let mut polished: Option<(Synth, Vec<f64>, Vec<f64>, solver::Solution)> = None;
-    for _ in 0..3 {
+    for round in 0..POLISH_ROUNDS {
         let (p, last) = match &polished {
             Some((p, _, _, s)) => (p, s),
             None => (&problem, &sol),
@@ -976,6 +980,9 @@ pub fn synthesize(
         if off == p.plant.off || off.iter().all(|&f| !f) {
             break;
         }
+        // Stop at the floor: x·PWmax < 1.5 µs, where it rounds to MIN_WIDTH_US (x ≥ lo =
+        // MIN_WIDTH_US/PWmax).
+        let stop = (round + 1 < POLISH_ROUNDS).then_some(1.5 / MIN_WIDTH_US - 1.0);
         let mut trial = p.clone();
         let (mut lo_t, mut hi_t) = (lo.clone(), hi.clone());
         for (i, &f) in off.iter().enumerate() {
@@ -993,10 +1000,23 @@ pub fn synthesize(
             .collect();
         let polish = Settings {
             initial_radius: 0.05,
+            stop_near_lower_bound: stop,
             ..loose
         };
         let next = rounds.solve(&trial, &x_start, None, (&lo_t, &hi_t), &polish, progress)?;
         polished = Some((trial, lo_t, hi_t, next));
+    }
+    // A round that stopped at the floor without growing the set of samples off (a
+    // width between 1.5 µs and its rounding): continued to its end.
+    if let Some((p, lo_p, hi_p, s)) = polished.as_mut() {
+        if s.status == Status::AtLowerBound {
+            let polish = Settings {
+                initial_radius: 0.05,
+                ..loose
+            };
+            let x_last = s.x.clone();
+            *s = rounds.solve(&*p, &x_last, None, (&*lo_p, &*hi_p), &polish, progress)?;
+        }
     }
     let mut polish = None;
     if let Some((p, lo_p, hi_p, s)) = polished {
@@ -1120,6 +1140,9 @@ pub fn synthesize(
         polish,
     })
 }
+
+/// The most zero-width polish rounds of [`synthesize`].
+const POLISH_ROUNDS: usize = 3;
 
 /// The stationarity tolerance of the first solve and the zero-width polish rounds
 /// (see [`synthesize`]); the last round is continued at the solver's own.

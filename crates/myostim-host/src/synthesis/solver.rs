@@ -47,6 +47,10 @@ pub enum Status {
     Infeasible,
     /// The trust region collapsed before the stationarity test was met.
     Stalled,
+    /// An accepted step brought a variable onto its lower bound
+    /// ([`Settings::stop_near_lower_bound`]); the final linearization has no Jacobians.
+    /// (Only ever the status of an intermediate round, never of a synthesis.)
+    AtLowerBound,
     /// The iteration limit was reached.
     MaxIterations,
     /// Clarabel could not solve a subproblem.
@@ -61,6 +65,7 @@ impl Status {
             Status::Infeasible => "infeasible",
             Status::Stalled => "stalled",
             Status::MaxIterations => "max_iterations",
+            Status::AtLowerBound => "at_lower_bound",
             Status::SubproblemFailed => "subproblem_failed",
         }
     }
@@ -136,6 +141,12 @@ pub struct Settings {
     /// curvature), updated after every accepted step between exact Jacobians (see
     /// [`solve`]).
     pub quasi_newton: QuasiNewton,
+    /// `Some(f)`: stop (status [`Status::AtLowerBound`]) after an accepted step that
+    /// brings a variable with a positive lower bound `lo` from at least `lo·(1 + f)` to
+    /// below it, before the Jacobian at the new point is evaluated. (The synthesis' zero-width
+    /// polish rounds: such a sample is fixed off in the next round, so the rest of the
+    /// round would be spent on a problem about to change.) `None`: never.
+    pub stop_near_lower_bound: Option<f64>,
 }
 
 /// When the solver adds the quasi-Newton curvature term to its QPs.
@@ -176,6 +187,7 @@ impl Default for Settings {
             max_penalty: 1e5,
             secant_updates: Secant::Never,
             quasi_newton: QuasiNewton::WithConstraints,
+            stop_near_lower_bound: None,
         }
     }
 }
@@ -370,7 +382,28 @@ pub fn solve_from(
             // poorly predicted one (or secant updates off) gets an exact Jacobian.
             let secant = use_secant && ratio >= SECANT_RATIO;
             let taken: Vec<f64> = trial.iter().zip(&x).map(|(t, v)| t - v).collect();
+            let onto_bound = settings.stop_near_lower_bound.is_some_and(|f| {
+                (0..m).any(|a| {
+                    lo[a] > 0.0 && x[a] >= lo[a] * (1.0 + f) && trial[a] < lo[a] * (1.0 + f)
+                })
+            });
             x = trial;
+            if onto_bound {
+                if let Ok(t) = trial_lin {
+                    lin = t;
+                }
+                status = Status::AtLowerBound;
+                progress(&Iteration {
+                    iteration: it,
+                    cost: lin.cost(),
+                    violation: lin.violation(),
+                    step: step_norm,
+                    radius,
+                    penalty: rho,
+                    accepted: true,
+                });
+                break;
+            }
             match trial_lin {
                 Ok(mut t) if secant => {
                     t.jr = std::mem::take(&mut lin.jr);
@@ -1028,6 +1061,58 @@ mod tests {
             gn.cost - exact > 100.0 * (qn.cost - exact).abs(),
             "Gauss–Newton {gn:?}"
         );
+    }
+
+    /// Σ (xᵢ − cᵢ)² with c = (−1, 0.5): x0 is driven onto its lower bound 0.1.
+    struct ToTheFloor;
+    impl Problem for ToTheFloor {
+        fn m(&self) -> usize {
+            2
+        }
+        fn evaluate(&self, x: &[f64], jacobian: bool) -> Result<Linearization> {
+            Ok(Linearization {
+                r: vec![x[0] + 1.0, x[1] - 0.5],
+                jr: if jacobian {
+                    vec![1.0, 0.0, 0.0, 1.0]
+                } else {
+                    vec![]
+                },
+                ..Default::default()
+            })
+        }
+    }
+
+    #[test]
+    fn a_step_onto_the_lower_bound_stops_the_solve_when_asked() {
+        let (lo, hi) = ([0.1, 0.1], [1.0, 1.0]);
+        let run = |stop: Option<f64>| {
+            let mut accepted = 0;
+            let s = solve(
+                &ToTheFloor,
+                &[0.9, 0.9],
+                &lo,
+                &hi,
+                &Settings {
+                    initial_radius: 0.2,
+                    stop_near_lower_bound: stop,
+                    ..Default::default()
+                },
+                &mut |it| accepted += usize::from(it.accepted),
+            )
+            .unwrap();
+            (s, accepted)
+        };
+        let (free, _) = run(None);
+        assert_eq!(free.status, Status::Converged, "{free:?}");
+        assert!((free.x[0] - 0.1).abs() < 1e-9 && (free.x[1] - 0.5).abs() < 1e-6);
+        // Stops at the first accepted step that brings x0 below 1.5·lo = 0.15, without
+        // evaluating the Jacobian there (one fewer than accepted steps plus the start).
+        let (stopped, accepted) = run(Some(0.5));
+        assert_eq!(stopped.status, Status::AtLowerBound, "{stopped:?}");
+        assert!(stopped.x[0] < 0.15, "{stopped:?}");
+        assert!(stopped.linearization.jr.is_empty(), "{stopped:?}");
+        assert_eq!(stopped.evaluations.0, accepted, "{stopped:?}");
+        assert!(stopped.iterations < free.iterations, "{stopped:?} {free:?}");
     }
 
     /// x0 = 1 and x0 = 2 at once: infeasible, reported as a status.
