@@ -26,7 +26,8 @@
 //! scaled so that 1 is the tolerance); `Infeasible` when it is negligible but the
 //! violation stays above tolerance at the largest penalty; `Stalled` when the trust
 //! region collapses; `MaxIterations` at the iteration limit; `SubproblemFailed` when
-//! Clarabel cannot solve a QP.
+//! Clarabel cannot solve a QP; `AtLowerBound` when asked to stop as a variable reaches
+//! its lower bound ([`Settings::stop_near_lower_bound`]).
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
@@ -143,9 +144,9 @@ pub struct Settings {
     pub quasi_newton: QuasiNewton,
     /// `Some(f)`: stop (status [`Status::AtLowerBound`]) after an accepted step that
     /// brings a variable with a positive lower bound `lo` from at least `lo·(1 + f)` to
-    /// below it, before the Jacobian at the new point is evaluated. (The synthesis' zero-width
-    /// polish rounds: such a sample is fixed off in the next round, so the rest of the
-    /// round would be spent on a problem about to change.) `None`: never.
+    /// below it, before the Jacobian at the new point is evaluated. (The synthesis'
+    /// zero-width polish rounds: such a sample is fixed off in the next round, so the
+    /// rest of the round would be spent on a problem about to change.) `None`: never.
     pub stop_near_lower_bound: Option<f64>,
 }
 
