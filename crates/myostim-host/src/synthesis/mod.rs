@@ -539,6 +539,36 @@ struct Synth {
     weights: Weights,
     /// Strategy 3's constraints: (θf, θ̇f, θmin, θmax, θ̇max, dir, tol_a, tol_v).
     constraints: Option<PointConstraints>,
+    /// The last evaluation without derivatives, recorded: the solver evaluates a trial
+    /// point without them and, when it accepts the step, again with them at the same
+    /// point, which then needs no second f64 run.
+    last: LastRun,
+}
+
+/// [`Synth::last`]: empty again in a clone (whose plant may differ).
+#[derive(Debug, Default)]
+struct LastRun(std::sync::Mutex<Option<problem::Recorded>>);
+
+impl Clone for LastRun {
+    fn clone(&self) -> Self {
+        LastRun::default()
+    }
+}
+
+impl LastRun {
+    /// The recorded run at exactly `x`, if it is the last one (taken out).
+    fn take_at(&self, x: &[f64]) -> Option<problem::Recorded> {
+        let mut last = self.0.lock().ok()?;
+        match last.take() {
+            Some(r) if r.x() == x => Some(r),
+            _ => None,
+        }
+    }
+    fn put(&self, run: problem::Recorded) {
+        if let Ok(mut last) = self.0.lock() {
+            *last = Some(run);
+        }
+    }
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -560,10 +590,17 @@ impl solver::Problem for Synth {
 
     fn evaluate(&self, x: &[f64], jacobian: bool) -> Result<Linearization> {
         let m = self.plant.m();
+        let with_jacobian;
+        let mut run = None;
         let o = if jacobian {
-            self.plant.outputs_with_jacobian(x)?
+            let rec = match self.last.take_at(x) {
+                Some(r) => r,
+                None => self.plant.recorded(x)?,
+            };
+            with_jacobian = self.plant.jacobian_of(rec)?;
+            &with_jacobian
         } else {
-            self.plant.outputs(x)?
+            run.insert(self.plant.recorded(x)?).outputs()
         };
         let rows = o.t_s.len();
         let mut l = Linearization::default();
@@ -625,6 +662,9 @@ impl solver::Problem for Synth {
                     l.jg.extend(grad(&o.d_velocity, k, c.direction / c.tol_v));
                 }
             }
+        }
+        if let Some(r) = run {
+            self.last.put(r);
         }
         Ok(l)
     }
@@ -721,6 +761,7 @@ impl CostFunction {
             reference: grid_ref.as_ref().map(|r| r.angle_deg.clone()),
             weights: o.weights,
             constraints,
+            last: LastRun::default(),
         };
         Ok(CostFunction {
             problem,
@@ -915,11 +956,15 @@ pub fn synthesize(
     // MIN_WIDTH_US already recruits α(0⁺) > 0), so a width resting on its lower bound
     // may do better off. Fix every such sample off and solve again from where the
     // solver ended, until the set of samples off no longer grows (at most three
-    // rounds). Then keep whichever of the first solve and the polished one is better:
-    // turning floor pulses off can cost more than it saves (a tracking quadriceps that
-    // needs less torque than its floor gives is balanced by the hamstrings instead).
+    // rounds). A polish round but the last ends as soon as a step brings a free sample
+    // down onto the floor (`Settings::stop_near_lower_bound`): the next round fixes it
+    // off (strategy 3: the first polish round otherwise spent 3 Jacobians and the
+    // penalty's rise to 10⁵ stuck on such floor pulses before ending infeasible). Then
+    // keep whichever of the first solve and the polished one is better: turning floor
+    // pulses off can cost more than it saves (a tracking quadriceps that needs less
+    // torque than its floor gives is balanced by the hamstrings instead).
     let mut polished: Option<(Synth, Vec<f64>, Vec<f64>, solver::Solution)> = None;
-    for _ in 0..3 {
+    for round in 0..POLISH_ROUNDS {
         let (p, last) = match &polished {
             Some((p, _, _, s)) => (p, s),
             None => (&problem, &sol),
@@ -935,6 +980,9 @@ pub fn synthesize(
         if off == p.plant.off || off.iter().all(|&f| !f) {
             break;
         }
+        // Stop at the floor: x·PWmax < 1.5 µs, where it rounds to MIN_WIDTH_US (x ≥ lo =
+        // MIN_WIDTH_US/PWmax).
+        let stop = (round + 1 < POLISH_ROUNDS).then_some(1.5 / MIN_WIDTH_US - 1.0);
         let mut trial = p.clone();
         let (mut lo_t, mut hi_t) = (lo.clone(), hi.clone());
         for (i, &f) in off.iter().enumerate() {
@@ -952,10 +1000,23 @@ pub fn synthesize(
             .collect();
         let polish = Settings {
             initial_radius: 0.05,
+            stop_near_lower_bound: stop,
             ..loose
         };
         let next = rounds.solve(&trial, &x_start, None, (&lo_t, &hi_t), &polish, progress)?;
         polished = Some((trial, lo_t, hi_t, next));
+    }
+    // A round that stopped at the floor without growing the set of samples off (a
+    // width between 1.5 µs and its rounding): continued to its end.
+    if let Some((p, lo_p, hi_p, s)) = polished.as_mut() {
+        if s.status == Status::AtLowerBound {
+            let polish = Settings {
+                initial_radius: 0.05,
+                ..loose
+            };
+            let x_last = s.x.clone();
+            *s = rounds.solve(&*p, &x_last, None, (&*lo_p, &*hi_p), &polish, progress)?;
+        }
     }
     let mut polish = None;
     if let Some((p, lo_p, hi_p, s)) = polished {
@@ -1080,6 +1141,9 @@ pub fn synthesize(
     })
 }
 
+/// The most zero-width polish rounds of [`synthesize`].
+const POLISH_ROUNDS: usize = 3;
+
 /// The stationarity tolerance of the first solve and the zero-width polish rounds
 /// (see [`synthesize`]); the last round is continued at the solver's own.
 const POLISH_TOLERANCE: f64 = 1e-3;
@@ -1138,5 +1202,45 @@ impl Synthesis {
             })).collect::<Vec<_>>(),
             "series": self.report_series(),
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use solver::Problem;
+
+    /// The recorded plain run that a later evaluation with derivatives reuses
+    /// ([`LastRun`]) gives that evaluation exactly (bit for bit) what a fresh one
+    /// gives, at the same point; at another point it is not used.
+    #[test]
+    fn a_reused_plain_run_gives_the_fresh_linearization() {
+        let o = SynthesisOptions {
+            strategy: Strategy::PointToPoint,
+            ..Default::default()
+        };
+        let setup = CostFunction::new(&KneeParams::default(), &o).unwrap();
+        let m = setup.problem.m();
+        let x1: Vec<f64> = (0..m).map(|i| 0.1 + 0.02 * (i % 20) as f64).collect();
+        let x2: Vec<f64> = x1.iter().map(|v| v + 0.05).collect();
+        let same = |a: &Linearization, b: &Linearization| {
+            a.r == b.r && a.jr == b.jr && a.h == b.h && a.jh == b.jh && a.g == b.g && a.jg == b.jg
+        };
+        for (plain_at, jacobian_at) in [(&x1, &x1), (&x1, &x2)] {
+            let fresh = setup.problem.clone().evaluate(jacobian_at, true).unwrap();
+            assert!(!fresh.jr.is_empty() && !fresh.jg.is_empty());
+            let p = setup.problem.clone();
+            let plain = p.evaluate(plain_at, false).unwrap();
+            assert!(plain.jr.is_empty());
+            let reused = p.evaluate(jacobian_at, true).unwrap();
+            assert!(
+                same(&fresh, &reused),
+                "plain run at x1, Jacobian at {}",
+                if plain_at == jacobian_at { "x1" } else { "x2" }
+            );
+            if plain_at == jacobian_at {
+                assert!(plain.r == fresh.r && plain.h == fresh.h && plain.g == fresh.g);
+            }
+        }
     }
 }
