@@ -183,7 +183,8 @@ pub struct SynthesizeArgs {
     #[arg(long, default_value_t = 5.0)]
     pub duration: f64,
     /// Target knee flexion (degrees) of strategies 1–3; the default model holds 39° at
-    /// most, so paper 1's 30° is out of its reach.
+    /// most, so paper 1's 30° is out of tracking's reach (strategy 3 reaches it only at
+    /// the peak of an overshoot).
     #[arg(long, default_value_t = 45.0)]
     pub target_deg: f64,
     /// Stimulation limits (TOML); the defaults (surface electrodes) if absent.
