@@ -213,6 +213,29 @@ pub struct Iteration {
     pub accepted: bool,
 }
 
+impl Iteration {
+    /// Iteration `iteration` at linearization `lin`: its cost and violation, the step
+    /// proposed, the radius after it, the penalty, whether it was accepted.
+    fn at(
+        iteration: usize,
+        lin: &Linearization,
+        step: f64,
+        radius: f64,
+        penalty: f64,
+        accepted: bool,
+    ) -> Self {
+        Iteration {
+            iteration,
+            cost: lin.cost(),
+            violation: lin.violation(),
+            step,
+            radius,
+            penalty,
+            accepted,
+        }
+    }
+}
+
 /// The outcome of a solve.
 #[derive(Debug, Clone)]
 pub struct Solution {
@@ -346,15 +369,7 @@ pub fn solve_from(
             }
             if lin.violation() <= 1.0 {
                 status = Status::Converged;
-                progress(&Iteration {
-                    iteration: it,
-                    cost: lin.cost(),
-                    violation: lin.violation(),
-                    step: step_norm,
-                    radius,
-                    penalty: rho,
-                    accepted: false,
-                });
+                progress(&Iteration::at(it, &lin, step_norm, radius, rho, false));
                 break;
             }
             if rho >= settings.max_penalty {
@@ -394,15 +409,7 @@ pub fn solve_from(
                     lin = t;
                 }
                 status = Status::AtLowerBound;
-                progress(&Iteration {
-                    iteration: it,
-                    cost: lin.cost(),
-                    violation: lin.violation(),
-                    step: step_norm,
-                    radius,
-                    penalty: rho,
-                    accepted: true,
-                });
+                progress(&Iteration::at(it, &lin, step_norm, radius, rho, true));
                 break;
             }
             match trial_lin {
@@ -454,15 +461,7 @@ pub fn solve_from(
         } else {
             radius = 0.25 * step_norm;
         }
-        progress(&Iteration {
-            iteration: it,
-            cost: lin.cost(),
-            violation: lin.violation(),
-            step: step_norm,
-            radius,
-            penalty: rho,
-            accepted,
-        });
+        progress(&Iteration::at(it, &lin, step_norm, radius, rho, accepted));
         if radius < 1e-8 {
             status = if lin.violation() <= 1.0 {
                 Status::Stalled
