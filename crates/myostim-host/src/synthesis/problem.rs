@@ -127,6 +127,16 @@ pub struct Outputs {
     pub d_velocity: Vec<f64>,
 }
 
+impl Outputs {
+    /// Appends the simulator's current output as a row (no derivatives).
+    fn push_row(&mut self, sim: &KneeSimulator<'_, f64>) {
+        let out = sim.output();
+        self.t_s.push(out.t.as_seconds_f64());
+        self.angle_deg.push(out.theta.to_degrees());
+        self.velocity_deg_s.push(out.theta_dot.to_degrees());
+    }
+}
+
 /// A plain (f64) run of a [`Plant`], recorded for [`Plant::jacobian_of`].
 #[derive(Debug, Clone)]
 pub struct Recorded {
@@ -235,22 +245,21 @@ impl Plant {
         f(sim)
     }
 
-    /// Runs the whole simulation in `T`, calling `row` on every grid row (time (s), θ,
-    /// θ̇).
-    fn run<T: Real>(&self, x: &[T], mut row: impl FnMut(f64, T, T)) -> Result<()> {
+    /// Runs the whole simulation in `T`, calling `each` at the start and after every
+    /// integration step with the simulator and whether that instant is a grid row (0,
+    /// every `grid_steps` steps, and the end).
+    fn run<T: Real>(
+        &self,
+        x: &[T],
+        mut each: impl FnMut(&KneeSimulator<'_, T>, bool),
+    ) -> Result<()> {
         self.with_simulator(x, None, |mut sim| {
             let every = u64::from(self.grid_steps.max(1));
-            let emit = |sim: &KneeSimulator<'_, T>, row: &mut dyn FnMut(f64, T, T)| {
-                let o = sim.output();
-                row(o.t.as_seconds_f64(), o.theta, o.theta_dot);
-            };
-            emit(&sim, &mut row);
+            each(&sim, true);
             let mut steps: u64 = 0;
             while sim.step().map_err(Error::Simulation)? {
                 steps += 1;
-                if steps % every == 0 || sim.time().0 >= self.duration_us {
-                    emit(&sim, &mut row);
-                }
+                each(&sim, steps % every == 0 || sim.time().0 >= self.duration_us);
             }
             Ok(())
         })
@@ -272,10 +281,10 @@ impl Plant {
     /// The outputs at `x`, without derivatives.
     pub fn outputs(&self, x: &[f64]) -> Result<Outputs> {
         let mut o = Outputs::default();
-        self.run::<f64>(x, |t, th, w| {
-            o.t_s.push(t);
-            o.angle_deg.push(th.to_degrees());
-            o.velocity_deg_s.push(w.to_degrees());
+        self.run::<f64>(x, |sim, row| {
+            if row {
+                o.push_row(sim);
+            }
         })?;
         Ok(o)
     }
@@ -323,37 +332,28 @@ impl Plant {
     pub fn recorded(&self, x: &[f64]) -> Result<Recorded> {
         let bounds = self.segment_bounds().unwrap_or_default();
         let segments = bounds.len().saturating_sub(1);
-        let every = u64::from(self.grid_steps.max(1));
         // The f64 run: outputs, the state at every segment start, and each row's
         // segment.
         let mut o = Outputs::default();
         let mut checkpoints: Vec<KneeState<f64>> = Vec::with_capacity(segments);
         let mut row_segment: Vec<usize> = Vec::new();
-        self.with_simulator::<f64, ()>(x, None, |mut sim| {
-            let push = |sim: &KneeSimulator<'_, f64>, o: &mut Outputs| {
-                let out = sim.output();
-                o.t_s.push(out.t.as_seconds_f64());
-                o.angle_deg.push(out.theta.to_degrees());
-                o.velocity_deg_s.push(out.theta_dot.to_degrees());
-            };
-            push(&sim, &mut o);
-            row_segment.push(usize::MAX);
-            checkpoints.push(*sim.state());
-            let mut steps: u64 = 0;
-            let mut k = 0;
-            while sim.step().map_err(Error::Simulation)? {
-                steps += 1;
-                let t = sim.time().0;
-                if steps % every == 0 || t >= self.duration_us {
-                    push(&sim, &mut o);
-                    row_segment.push(k);
-                }
-                if k + 1 < segments && t == bounds[k + 1] {
-                    k += 1;
-                    checkpoints.push(*sim.state());
-                }
+        let mut k = 0;
+        self.run::<f64>(x, |sim, row| {
+            if checkpoints.is_empty() {
+                // The start: row 0, the first segment's state.
+                o.push_row(sim);
+                row_segment.push(usize::MAX);
+                checkpoints.push(*sim.state());
+                return;
             }
-            Ok(())
+            if row {
+                o.push_row(sim);
+                row_segment.push(k);
+            }
+            if k + 1 < segments && sim.time().0 == bounds[k + 1] {
+                k += 1;
+                checkpoints.push(*sim.state());
+            }
         })?;
         Ok(Recorded {
             x: x.to_vec(),
@@ -689,7 +689,12 @@ impl Plant {
             }
             let mut k = 0;
             let deg = 180.0 / core::f64::consts::PI;
-            self.run::<Dual<CHUNK>>(&xd, |t, th, w| {
+            self.run::<Dual<CHUNK>>(&xd, |sim, row| {
+                if !row {
+                    return;
+                }
+                let out = sim.output();
+                let (t, th, w) = (out.t.as_seconds_f64(), out.theta, out.theta_dot);
                 if first {
                     o.t_s.push(t);
                     o.angle_deg.push(th.v * deg);
