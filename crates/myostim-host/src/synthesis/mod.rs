@@ -31,8 +31,8 @@
 //! samples start from the static inverse of the reference (strategies with one;
 //! [`InitialGuess`]), every other sample at 10 % of PWmax, as in the paper (all at 10 %
 //! with [`InitialGuess::Fraction`]). The result's pulse widths are rounded to whole
-//! µs, as the safety supervisor delivers them (a width below 0.5 µs becomes 0: no
-//! pulse); the reported trajectory and criteria come from simulating that pattern at
+//! µs, as the safety supervisor delivers them (a sample is off, width 0 and no pulse,
+//! or at least [`MIN_WIDTH_US`]); the reported trajectory and criteria come from simulating that pattern at
 //! 1 ms, and the pattern is checked against the limits and played through the
 //! supervisor.
 
@@ -54,7 +54,7 @@ pub use criteria::Criteria;
 pub use reference::{EnergyOptimal, Reference};
 pub use solver::{Iteration, QuasiNewton, Secant, Settings, Status};
 
-use problem::Plant;
+use problem::{Plant, FLOOR_BAND};
 use solver::Linearization;
 
 /// The synthesis strategies of paper 1.
@@ -716,10 +716,7 @@ impl CostFunction {
         let t = &o.task;
         // The grid times of the simulation's output (as the solver sees them).
         let mut x0: Vec<f64> = (0..m)
-            .map(|i| {
-                o.initial_fraction
-                    .max(MIN_WIDTH_US / pw_max_us[plant.muscle_of(i)])
-            })
+            .map(|i| o.initial_fraction.max(plant.floor(i)))
             .collect();
         let grid_t = plant.grid_times();
         let mut energy_optimal = None;
@@ -828,7 +825,7 @@ fn held_angles(plant: &Plant) -> Result<Vec<(f64, f64)>> {
     };
     (0..HELD_WIDTHS)
         .map(|i| {
-            let x = (i as f64 / (HELD_WIDTHS - 1) as f64).max(MIN_WIDTH_US / plant.pw_max_us[0]);
+            let x = (i as f64 / (HELD_WIDTHS - 1) as f64).max(plant.floor(0));
             let o = hold.outputs(&[x])?;
             let tail: Vec<f64> = o
                 .t_s
@@ -934,15 +931,8 @@ pub fn synthesize(
         energy_optimal,
         rest_deg: rest,
     } = setup;
-    let m = problem.plant.m();
     let t = &o.task;
     let constraints = problem.constraints;
-    // A sample that is not off delivers at least MIN_WIDTH_US; one that is off (fixed
-    // below) none.
-    let mut lo: Vec<f64> = (0..m)
-        .map(|i| MIN_WIDTH_US / pw_max_us[problem.plant.muscle_of(i)])
-        .collect();
-    let mut hi = vec![1.0; m];
     let mut rounds = Rounds::default();
     // The first solve and the polish rounds stop at a looser tolerance (at most
     // POLISH_TOLERANCE); the last round is then continued at the asked one from its
@@ -951,75 +941,58 @@ pub fn synthesize(
         tolerance: o.solver.tolerance.max(POLISH_TOLERANCE),
         ..o.solver
     };
+    // Every sample on: at least MIN_WIDTH_US.
+    let (lo, hi) = problem.plant.bounds();
     let mut sol = rounds.solve(&problem, &x0, None, (&lo, &hi), &loose, progress)?;
     // Polish: the model jumps at 0 (a sample of width 0 delivers no pulse, one of
-    // MIN_WIDTH_US already recruits α(0⁺) > 0), so a width resting on its lower bound
-    // may do better off. Fix every such sample off and solve again from where the
-    // solver ended, until the set of samples off no longer grows (at most three
-    // rounds). A polish round but the last ends as soon as a step brings a free sample
-    // down onto the floor (`Settings::stop_near_lower_bound`): the next round fixes it
-    // off (strategy 3: the first polish round otherwise spent 3 Jacobians and the
-    // penalty's rise to 10⁵ stuck on such floor pulses before ending infeasible). Then
-    // keep whichever of the first solve and the polished one is better: turning floor
-    // pulses off can cost more than it saves (a tracking quadriceps that needs less
-    // torque than its floor gives is balanced by the hamstrings instead).
-    let mut polished: Option<(Synth, Vec<f64>, Vec<f64>, solver::Solution)> = None;
+    // MIN_WIDTH_US already recruits α(0⁺) > 0), so a width resting on its floor may do
+    // better off. Fix every such sample off and solve again from where the solver
+    // ended, until the set of samples off no longer grows (at most three rounds). A
+    // polish round but the last ends as soon as a step brings a free sample down onto
+    // the floor (`Settings::stop_near_lower_bound`, the same test as `Plant::at_floor`),
+    // so the next round fixes it off (strategy 3: the first polish round otherwise spent
+    // 3 Jacobians and the penalty's rise to 10⁵ stuck on such floor pulses before ending
+    // infeasible). Then keep whichever of the first solve and the polished one is
+    // better: turning floor pulses off can cost more than it saves (a tracking
+    // quadriceps that needs less torque than its floor gives is balanced by the
+    // hamstrings instead).
+    let mut polished: Option<(Synth, solver::Solution)> = None;
     for round in 0..POLISH_ROUNDS {
         let (p, last) = match &polished {
-            Some((p, _, _, s)) => (p, s),
+            Some((p, s)) => (p, s),
             None => (&problem, &sol),
         };
         let off: Vec<bool> = last
             .x
             .iter()
             .enumerate()
-            .map(|(i, &xi)| {
-                p.plant.is_off(i) || (xi * pw_max_us[p.plant.muscle_of(i)]).round() <= MIN_WIDTH_US
-            })
+            .map(|(i, &xi)| p.plant.is_off(i) || p.plant.at_floor(i, xi))
             .collect();
         if off == p.plant.off || off.iter().all(|&f| !f) {
             break;
         }
-        // Stop at the floor: x·PWmax < 1.5 µs, where it rounds to MIN_WIDTH_US (x ≥ lo =
-        // MIN_WIDTH_US/PWmax).
-        let stop = (round + 1 < POLISH_ROUNDS).then_some(1.5 / MIN_WIDTH_US - 1.0);
         let mut trial = p.clone();
-        let (mut lo_t, mut hi_t) = (lo.clone(), hi.clone());
-        for (i, &f) in off.iter().enumerate() {
-            if f {
-                lo_t[i] = 0.0;
-                hi_t[i] = 0.0;
-            }
-        }
         trial.plant.off = off;
+        let (lo, hi) = trial.plant.bounds();
         let x_start: Vec<f64> = last
             .x
             .iter()
             .enumerate()
             .map(|(i, &xi)| if trial.plant.is_off(i) { 0.0 } else { xi })
             .collect();
+        // A round stopped at the floor leaves a free sample on it, which the next round
+        // fixes off: the set grows, so only the last round must run to its end.
         let polish = Settings {
             initial_radius: 0.05,
-            stop_near_lower_bound: stop,
+            stop_near_lower_bound: (round + 1 < POLISH_ROUNDS).then_some(FLOOR_BAND),
             ..loose
         };
-        let next = rounds.solve(&trial, &x_start, None, (&lo_t, &hi_t), &polish, progress)?;
-        polished = Some((trial, lo_t, hi_t, next));
-    }
-    // A round that stopped at the floor without growing the set of samples off (a
-    // width between 1.5 µs and its rounding): continued to its end.
-    if let Some((p, lo_p, hi_p, s)) = polished.as_mut() {
-        if s.status == Status::AtLowerBound {
-            let polish = Settings {
-                initial_radius: 0.05,
-                ..loose
-            };
-            let x_last = s.x.clone();
-            *s = rounds.solve(&*p, &x_last, None, (&*lo_p, &*hi_p), &polish, progress)?;
-        }
+        let next = rounds.solve(&trial, &x_start, None, (&lo, &hi), &polish, progress)?;
+        polished = Some((trial, next));
     }
     let mut polish = None;
-    if let Some((p, lo_p, hi_p, s)) = polished {
+    if let Some((p, s)) = polished {
+        debug_assert_ne!(s.status, Status::AtLowerBound);
         // Better: within the constraints' tolerances where the other is not, or as
         // feasible (or not) and lower in cost.
         let feasible = |s: &solver::Solution| s.violation <= 1.0;
@@ -1035,7 +1008,7 @@ pub fn synthesize(
             kept_polished: better,
         });
         if better {
-            (problem, lo, hi, sol) = (p, lo_p, hi_p, s);
+            (problem, sol) = (p, s);
         }
     }
     if sol.status == Status::Converged && loose.tolerance > o.solver.tolerance {
@@ -1045,6 +1018,7 @@ pub fn synthesize(
             initial_radius: 0.05,
             ..o.solver
         };
+        let (lo, hi) = problem.plant.bounds();
         sol = rounds.solve(&problem, &x_last, Some(lin), (&lo, &hi), &tight, progress)?;
     }
     let Rounds {

@@ -14,8 +14,13 @@ use myostim_core::pattern::{Channel, Pattern, Sample};
 use myostim_core::units::{Current, Frequency, Micros, PulseWidth};
 use myostim_core::Real;
 
+use super::MIN_WIDTH_US;
 use crate::dual::Dual;
 use crate::{Error, Result};
+
+/// A width below (1 + FLOOR_BAND)·[`MIN_WIDTH_US`] rounds to `MIN_WIDTH_US`: it rests on
+/// the floor ([`Plant::at_floor`]).
+pub const FLOOR_BAND: f64 = 0.5;
 
 /// Derivative directions carried per dual run of the forward method
 /// ([`Plant::outputs_with_jacobian_forward`]).
@@ -176,6 +181,31 @@ impl Plant {
     /// True when variable `i` is fixed off.
     pub fn is_off(&self, i: usize) -> bool {
         self.off.get(i).copied().unwrap_or(false)
+    }
+
+    /// The least x of variable `i` when it is not off: [`MIN_WIDTH_US`]/PWmax.
+    pub fn floor(&self, i: usize) -> f64 {
+        MIN_WIDTH_US / self.pw_max_us[self.muscle_of(i)]
+    }
+
+    /// Whether `x` of variable `i` rests on its floor: below (1 + [`FLOOR_BAND`]) times
+    /// it, a width that rounds to [`MIN_WIDTH_US`].
+    pub fn at_floor(&self, i: usize, x: f64) -> bool {
+        x < self.floor(i) * (1.0 + FLOOR_BAND)
+    }
+
+    /// The solver's bounds on x: [floor, 1] for a variable that is not off, [0, 0] for
+    /// one that is.
+    pub fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        (0..self.m())
+            .map(|i| {
+                if self.is_off(i) {
+                    (0.0, 0.0)
+                } else {
+                    (self.floor(i), 1.0)
+                }
+            })
+            .unzip()
     }
 
     /// The muscle (0 quadriceps, 1 hamstrings) of variable `i`.
