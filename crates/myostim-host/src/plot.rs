@@ -1043,12 +1043,7 @@ impl PlotInput {
             }
             let mut reports = Vec::new();
             for p in paths {
-                let v: serde_json::Value = serde_json::from_str(&crate::io::read_text(p)?)
-                    .map_err(|e| Error::Table {
-                        origin: Some(p.display().to_string()),
-                        message: format!("not valid JSON: {e}"),
-                    })?;
-                reports.push(SynthesisReport::from_json(&v, p)?);
+                reports.push(SynthesisReport::from_json(&results::read_json(p)?, p)?);
             }
             return Ok(PlotInput::Synthesis(reports));
         }

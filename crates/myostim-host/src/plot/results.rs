@@ -349,7 +349,8 @@ pub struct CoactFatigue {
     pub fes: Option<(Columns, String)>,
 }
 
-fn read_json(path: &Path) -> Result<Value> {
+/// The JSON file `path`; an error names it.
+pub(super) fn read_json(path: &Path) -> Result<Value> {
     let text = crate::io::read_text(path)?;
     serde_json::from_str(&text).map_err(|e| table_error(path, format!("not valid JSON: {e}")))
 }
