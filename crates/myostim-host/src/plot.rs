@@ -28,8 +28,10 @@
 use std::path::Path;
 use std::sync::Once;
 
-use plotters::chart::SeriesAnno;
+use plotters::chart::{MeshStyle, SeriesAnno};
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
+use plotters::drawing::DrawingAreaErrorKind;
 use plotters::prelude::*;
 
 mod results;
@@ -598,25 +600,14 @@ fn draw_lines<DB: DrawingBackend>(
             )),
     };
     let y_range = (lo, hi + (hi - lo) * room);
-    let mut chart = ChartBuilder::on(area)
-        .margin_left(10)
-        .margin_right(25)
-        .margin_top(8)
-        .x_label_area_size(45)
-        .y_label_area_size(75)
-        .build_cartesian_2d(x_range.0..x_range.1, y_range.0..y_range.1)?;
-    chart
-        .configure_mesh()
-        .light_line_style(WHITE.mix(0.0))
-        .bold_line_style(BLACK.mix(0.12))
+    let mut chart = chart_on(area, x_range.0..x_range.1, y_range.0..y_range.1)?;
+    mesh(&mut chart)
         .x_labels(if area.dim_in_pixel().0 < 500 { 5 } else { 10 })
         .y_labels(6)
         .x_label_formatter(&|x| tick(*x))
         .y_label_formatter(&|y| tick(*y))
         .x_desc(x_label)
         .y_desc(&panel.y_label)
-        .label_style((FAMILY, 15))
-        .axis_desc_style((FAMILY, 17))
         .draw()?;
     for s in &panel.series {
         let c = colour(s.colour_label());
@@ -660,15 +651,53 @@ fn draw_lines<DB: DrawingBackend>(
         }
     }
     if !panel.no_legend {
-        chart
-            .configure_series_labels()
-            .position(corner)
-            .label_font((FAMILY, 15))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK.mix(0.4))
-            .draw()?;
+        draw_legend(&mut chart, corner)?;
     }
     Ok(())
+}
+
+type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// A chart on `area` with the panels' margins and axis label areas.
+fn chart_on<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    x: std::ops::Range<f64>,
+    y: std::ops::Range<f64>,
+) -> std::result::Result<Chart<'_, DB>, DrawingAreaErrorKind<DB::ErrorType>> {
+    ChartBuilder::on(area)
+        .margin_left(10)
+        .margin_right(25)
+        .margin_top(8)
+        .x_label_area_size(45)
+        .y_label_area_size(75)
+        .build_cartesian_2d(x, y)
+}
+
+/// The chart's grid and axes in the panels' style (faint major lines, no minor ones,
+/// the figure's font); the caller adds its ticks and labels, then draws.
+fn mesh<'a, 'b, DB: DrawingBackend>(
+    chart: &'b mut Chart<'a, DB>,
+) -> MeshStyle<'a, 'b, RangedCoordf64, RangedCoordf64, DB> {
+    let mut m = chart.configure_mesh();
+    m.light_line_style(WHITE.mix(0.0))
+        .bold_line_style(BLACK.mix(0.12))
+        .label_style((FAMILY, 15))
+        .axis_desc_style((FAMILY, 17));
+    m
+}
+
+/// The chart's legend at `corner`.
+fn draw_legend<'a, DB: DrawingBackend + 'a>(
+    chart: &mut Chart<'a, DB>,
+    corner: SeriesLabelPosition,
+) -> DrawResult<DB> {
+    chart
+        .configure_series_labels()
+        .position(corner)
+        .label_font((FAMILY, 15))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK.mix(0.4))
+        .draw()
 }
 
 /// The corner of the plot (upper right, upper left, lower right, lower left) where a
@@ -769,13 +798,7 @@ fn draw_bars<DB: DrawingBackend>(
         range(bars.groups.iter().flat_map(|g| g.1.iter().copied())).map_or(1.0, |r| r.1.max(0.0));
     let hi = if hi > 0.0 { hi } else { 1.0 };
     let legend_room = 1.3 + 0.2 * bars.groups.len() as f64;
-    let mut chart = ChartBuilder::on(area)
-        .margin_left(10)
-        .margin_right(25)
-        .margin_top(8)
-        .x_label_area_size(45)
-        .y_label_area_size(75)
-        .build_cartesian_2d(0.0..n as f64, 0.0..hi * legend_room)?;
+    let mut chart = chart_on(area, 0.0..n as f64, 0.0..hi * legend_room)?;
     let cats = bars.categories.clone();
     let name_of = move |x: &f64| {
         let k = x.floor();
@@ -785,18 +808,13 @@ fn draw_bars<DB: DrawingBackend>(
             String::new()
         }
     };
-    chart
-        .configure_mesh()
+    mesh(&mut chart)
         .disable_x_mesh()
-        .light_line_style(WHITE.mix(0.0))
-        .bold_line_style(BLACK.mix(0.12))
         .x_labels(2 * n + 1)
         .x_label_formatter(&name_of)
         .y_labels(6)
         .y_label_formatter(&|y| tick(*y))
         .y_desc(&panel.y_label)
-        .label_style((FAMILY, 15))
-        .axis_desc_style((FAMILY, 17))
         .draw()?;
     let g = bars.groups.len().max(1) as f64;
     let w = 0.8 / g;
@@ -834,14 +852,7 @@ fn draw_bars<DB: DrawingBackend>(
             .collect();
         chart.draw_series(texts)?;
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .label_font((FAMILY, 15))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK.mix(0.4))
-        .draw()?;
-    Ok(())
+    draw_legend(&mut chart, SeriesLabelPosition::UpperRight)
 }
 
 fn draw_key<DB: DrawingBackend>(
