@@ -313,11 +313,21 @@ impl Figure {
         x_label: impl Into<String>,
         panels: Vec<Panel>,
     ) -> Self {
+        Self::grid(title, x_label, panels, 1)
+    }
+
+    /// A figure of panels in a grid of `columns` cells per row.
+    pub fn grid(
+        title: impl Into<String>,
+        x_label: impl Into<String>,
+        panels: Vec<Panel>,
+        columns: usize,
+    ) -> Self {
         Figure {
             title: title.into(),
             x_label: x_label.into(),
             panels,
-            columns: 1,
+            columns,
         }
     }
 

@@ -294,12 +294,7 @@ pub fn synthesis_comparison_figure(reports: &[SynthesisReport], title: &str) -> 
     for p in panels.iter_mut().skip(2) {
         p.no_legend = p.bars.is_none();
     }
-    Figure {
-        title: title.into(),
-        x_label: "time (s)".into(),
-        panels,
-        columns: 2,
-    }
+    Figure::grid(title, "time (s)", panels, 2)
 }
 
 /// A co-actuation output directory (`myostim coactuate --out DIR`) of one cycle.
@@ -653,12 +648,7 @@ pub fn coact_cycle_figure(c: &CoactCycle, title: &str) -> Figure {
             panels.push(p);
         }
     }
-    Figure {
-        title: title.into(),
-        x_label: "gait cycle (%)".into(),
-        panels,
-        columns: 5,
-    }
+    Figure::grid(title, "gait cycle (%)", panels, 5)
 }
 
 /// A fatigue run (paper 3 Figs. 6–7): the orthosis share and mean activation and ψ
@@ -782,12 +772,7 @@ pub fn coact_fatigue_figure(f: &CoactFatigue, title: &str) -> Figure {
             panels.push(p);
         }
     }
-    Figure {
-        title: title.into(),
-        x_label: "gait cycle (%)".into(),
-        panels,
-        columns: 5,
-    }
+    Figure::grid(title, "gait cycle (%)", panels, 5)
 }
 
 /// A co-actuation directory's kind: which summary it holds. `path` may be the
