@@ -4,7 +4,9 @@
 //! The API is small: a [`Figure`] is a title, an x axis and [`Panel`]s in a grid (one
 //! column: stacked), panels with the same x label sharing its range; a panel holds
 //! [`Series`] (solid, dashed, step or point styles; a non-finite value breaks the line),
-//! grouped [`Bars`] or a table of text; [`Figure::save`] draws it. The inputs the CLI knows ([`PlotInput`]) each have a ready figure:
+//! grouped [`Bars`], a table of text or a key (the legend of series drawn beside it);
+//! [`Figure::save`] draws it. The inputs the CLI knows ([`PlotInput`]) each have a ready
+//! figure:
 //!
 //! * a trajectory (CSV or JSON from `simulate`): knee flexion (with its reference when
 //!   a `reference_knee_flexion_deg` column is present), muscle forces, recruitment;
@@ -335,8 +337,8 @@ impl Figure {
         layout(&self.panels, self.columns)
     }
 
-    /// Pixel size: 1000 wide for one column (330 per column for more), 260 per row of
-    /// charts (less for a row of tables) plus the title.
+    /// Pixel size: 1000 wide for one column (330 per column and at least 1200 for
+    /// more), 260 per row of charts (less for a row of tables) plus 60 for the title.
     pub fn size(&self) -> (u32, u32) {
         let cols = self.columns.max(1) as u32;
         let w = if cols == 1 {
