@@ -143,12 +143,11 @@ pub struct FrameSolver {
     f_lower: Vec<f64>,
     f_upper: Vec<f64>,
     f_x: Vec<f64>,
-    /// The fast path for CF4 and its effort weights.
+    /// The pair search and its effort weights: CF4's fast path, or on CF1–CF3 frames
+    /// the dual Newton method does not certify, the test of whether the frame is
+    /// infeasible (a solver serves one cost, so one warm start).
     pairs: PairSearch,
     f_w: Vec<f64>,
-    /// The pair search on CF1–CF3 frames the dual Newton method does not certify:
-    /// it decides whether the frame is infeasible.
-    farkas: PairSearch,
 }
 
 impl std::fmt::Debug for FrameSolver {
@@ -261,7 +260,6 @@ impl FrameSolver {
             f_x: vec![0.0; nm + nj],
             pairs: PairSearch::new(),
             f_w: vec![0.0; nm + nj],
-            farkas: PairSearch::new(),
         }
     }
 
@@ -333,17 +331,7 @@ impl FrameSolver {
         {
             *w = if u > l { 1.0 / (u - l) } else { 0.0 };
         }
-        let lp = MinimaxLp {
-            cols: &self.f_cols,
-            b: &self.f_b,
-            lower: &self.f_lower,
-            upper: &self.f_upper,
-            weight: &self.f_w,
-        };
-        matches!(
-            self.farkas.solve(&lp, &mut self.f_x),
-            Outcome::Infeasible { .. }
-        )
+        matches!(self.pair_search(), Outcome::Infeasible { .. })
     }
 
     /// The CF4 fast path on frame `d` (the point in `f_x`).
@@ -355,6 +343,12 @@ impl FrameSolver {
         self.fill_dense(d);
         self.f_w[..nm].copy_from_slice(&d.activation_weight);
         self.f_w[nm..].copy_from_slice(&d.torque_weight);
+        self.pair_search()
+    }
+
+    /// The pair search on the dense data `fill_dense` left and the weights in `f_w`
+    /// (the point in `f_x`).
+    fn pair_search(&mut self) -> Outcome {
         let lp = MinimaxLp {
             cols: &self.f_cols,
             b: &self.f_b,
