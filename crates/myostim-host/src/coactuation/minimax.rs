@@ -107,6 +107,16 @@ fn col<'a>(lp: &MinimaxLp<'a>, i: usize) -> [f64; 3] {
     [lp.cols[3 * i], lp.cols[3 * i + 1], lp.cols[3 * i + 2]]
 }
 
+/// x_i's range at largest effort s: its bounds, and `w_i·|x_i| ≤ s` if tied.
+fn range_at(lp: &MinimaxLp<'_>, i: usize, s: f64) -> (f64, f64) {
+    let w = lp.weight[i];
+    if w > 0.0 {
+        (lp.lower[i].max(-s / w), lp.upper[i].min(s / w))
+    } else {
+        (lp.lower[i], lp.upper[i])
+    }
+}
+
 fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     [
         a[1] * b[2] - a[2] * b[1],
@@ -416,19 +426,11 @@ impl PairSearch {
             }
             let a = col(lp, i);
             let beta = sign * dot(n0, a);
-            let w = lp.weight[i];
+            let (lo, hi) = range_at(lp, i, s);
             let xi = if beta > 0.0 {
-                if w > 0.0 {
-                    lp.upper[i].min(s / w)
-                } else {
-                    lp.upper[i]
-                }
+                hi
             } else if beta < 0.0 {
-                if w > 0.0 {
-                    lp.lower[i].max(-s / w)
-                } else {
-                    lp.lower[i]
-                }
+                lo
             } else {
                 0.0
             };
@@ -443,12 +445,7 @@ impl PairSearch {
             return None;
         }
         let viol = |i: usize, v: f64, x: &mut [f64]| {
-            let w = lp.weight[i];
-            let (lo, hi) = if w > 0.0 {
-                (lp.lower[i].max(-s / w), lp.upper[i].min(s / w))
-            } else {
-                (lp.lower[i], lp.upper[i])
-            };
+            let (lo, hi) = range_at(lp, i, s);
             let tol = 1e-9 * (lp.upper[i] - lp.lower[i]);
             x[i] = v.clamp(lo, hi);
             (lo - v).max(v - hi) - tol
@@ -503,12 +500,7 @@ impl PairSearch {
             let a = col(lp, i);
             self.z_cols[2 * z] = dot(u1, a);
             self.z_cols[2 * z + 1] = dot(u2, a);
-            let w = lp.weight[i];
-            let (lo, hi) = if w > 0.0 {
-                (lp.lower[i].max(-s / w), lp.upper[i].min(s / w))
-            } else {
-                (lp.lower[i], lp.upper[i])
-            };
+            let (lo, hi) = range_at(lp, i, s);
             self.z_lower[z] = lo;
             self.z_upper[z] = hi;
             let range = lp.upper[i] - lp.lower[i];
