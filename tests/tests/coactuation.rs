@@ -519,9 +519,32 @@ fn residual(fd: &myostim_host::coactuation::FrameData, a: &[f64], to: &[f64]) ->
         .fold(0.0, f64::max)
 }
 
+/// Two frame solvers for `d`'s muscles (CF4's if `minimax`): with the fast paths, and
+/// on Clarabel alone (the reference).
+fn fast_and_reference(
+    d: &Dataset,
+    minimax: bool,
+) -> (
+    myostim_host::coactuation::FrameSolver,
+    myostim_host::coactuation::FrameSolver,
+) {
+    use myostim_host::coactuation::FrameSolver;
+    let spans: Vec<Vec<usize>> = (0..d.muscles.len())
+        .map(|j| {
+            (0..3)
+                .filter(|&k| d.kinematics.moment_arm_m[j][k].iter().any(|r| *r != 0.0))
+                .collect()
+        })
+        .collect();
+    let fast = FrameSolver::new(spans.clone(), 3, minimax);
+    let mut reference = FrameSolver::new(spans, 3, minimax);
+    reference.set_fast_path(false);
+    (fast, reference)
+}
+
 #[test]
 fn the_fast_path_agrees_with_clarabel_at_every_frame() {
-    use myostim_host::coactuation::{frame_data, FrameSolver};
+    use myostim_host::coactuation::frame_data;
     // CF1–CF3 through the fast path (dual Newton, warm-started frame to frame) against
     // Clarabel alone, frame by frame over the cycle, both force models, with and
     // without the assist constraint, 15 and 43 muscles. Same status at every frame;
@@ -539,13 +562,6 @@ fn the_fast_path_agrees_with_clarabel_at_every_frame() {
     for muscles in [None, Some(all.as_path())] {
         let d = Dataset::load_csv_dir(&dir, muscles, None).unwrap();
         let c = capacity(&d);
-        let spans: Vec<Vec<usize>> = (0..d.muscles.len())
-            .map(|j| {
-                (0..3)
-                    .filter(|&k| d.kinematics.moment_arm_m[j][k].iter().any(|r| *r != 0.0))
-                    .collect()
-            })
-            .collect();
         for cost in [Cost::Cf1, Cost::Cf2, Cost::Cf3] {
             for force_model in [ForceModel::Scaled, ForceModel::Strict] {
                 if muscles.is_some() && force_model == ForceModel::Strict {
@@ -558,9 +574,7 @@ fn the_fast_path_agrees_with_clarabel_at_every_frame() {
                         assist,
                         ..CoactOptions::default()
                     };
-                    let mut fast = FrameSolver::new(spans.clone(), 3, false);
-                    let mut reference = FrameSolver::new(spans.clone(), 3, false);
-                    reference.set_fast_path(false);
+                    let (mut fast, mut reference) = fast_and_reference(&d, false);
                     for i in 0..d.frames() {
                         let fd = frame_data(&d, &c, &o, i).unwrap();
                         let x = fast.solve(&fd).unwrap();
@@ -642,7 +656,7 @@ fn cf4_effort(fd: &myostim_host::coactuation::FrameData, a: &[f64], to: &[f64]) 
 
 #[test]
 fn the_cf4_fast_path_agrees_with_clarabel_at_every_frame() {
-    use myostim_host::coactuation::{frame_data, FrameSolver, FrameStatus};
+    use myostim_host::coactuation::{frame_data, FrameStatus};
     // CF4 through the pair search (warm-started frame to frame) against Clarabel alone,
     // frame by frame over the cycle: 15 and 43 muscles, both force models, with and
     // without the assist constraint. Same status at every frame (the strict model's
@@ -657,13 +671,6 @@ fn the_cf4_fast_path_agrees_with_clarabel_at_every_frame() {
     for muscles in [None, Some(all.as_path())] {
         let d = Dataset::load_csv_dir(&dir, muscles, None).unwrap();
         let c = capacity(&d);
-        let spans: Vec<Vec<usize>> = (0..d.muscles.len())
-            .map(|j| {
-                (0..3)
-                    .filter(|&k| d.kinematics.moment_arm_m[j][k].iter().any(|r| *r != 0.0))
-                    .collect()
-            })
-            .collect();
         for force_model in [ForceModel::Scaled, ForceModel::Strict] {
             for assist in [true, false] {
                 let o = CoactOptions {
@@ -672,9 +679,7 @@ fn the_cf4_fast_path_agrees_with_clarabel_at_every_frame() {
                     assist,
                     ..CoactOptions::default()
                 };
-                let mut fast = FrameSolver::new(spans.clone(), 3, true);
-                let mut reference = FrameSolver::new(spans.clone(), 3, true);
-                reference.set_fast_path(false);
+                let (mut fast, mut reference) = fast_and_reference(&d, true);
                 for i in 0..d.frames() {
                     let fd = frame_data(&d, &c, &o, i).unwrap();
                     let x = fast.solve(&fd).unwrap();
