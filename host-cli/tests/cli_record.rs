@@ -9,8 +9,8 @@ use std::path::Path;
 mod common;
 
 use common::{
-    fails, json, repo, run_ok as ok, s, simulate_recorded as simulate, simulate_to, Scratch,
-    PATTERN,
+    fails, json, repo, run_ok as ok, s, simulate_args, simulate_recorded as simulate, simulate_to,
+    supervise_clamped_triplets, Scratch, PATTERN, SUPERVISE_GOLDEN,
 };
 
 #[test]
@@ -59,19 +59,8 @@ fn simulate_records_knee_and_muscle_channels() {
 fn supervise_records_pulses_and_events() {
     let d = Scratch::new("rec", "sup");
     let rec = d.out("s.mcap");
-    let g = repo("tests/golden/supervise");
-    let r = ok(&[
-        "pattern",
-        "supervise",
-        &format!("{g}/clamped_triplets.json"),
-        "--limits",
-        &format!("{g}/clamped_triplets.limits.toml"),
-        "--out",
-        s(&d.out("p.csv")),
-        "--record",
-        s(&rec),
-        "--json",
-    ]);
+    let g = repo(SUPERVISE_GOLDEN);
+    let r = supervise_clamped_triplets(&d.out("p.csv"), &["--record", s(&rec), "--json"]);
     let summary = json(&r.stdout);
     let info = json(&ok(&["record", "info", s(&rec), "--json"]).stdout);
     let ch = info["channels"].as_array().unwrap();
@@ -116,18 +105,9 @@ fn failed_record_leaves_no_file() {
     let d = Scratch::new("rec", "norec");
     let pattern = repo(PATTERN);
     let rec = d.out("missing-dir/t.mcap");
+    let out = d.out("t.csv");
     fails(
-        &[
-            "simulate",
-            "--pattern",
-            &pattern,
-            "--duration",
-            "5",
-            "--out",
-            s(&d.out("t.csv")),
-            "--record",
-            s(&rec),
-        ],
+        &simulate_args(&pattern, &out, &["--record", s(&rec)]),
         &["cannot write", "t.mcap"],
     );
     assert!(d.out_entries().is_empty(), "{:?}", d.out_entries());
@@ -411,7 +391,7 @@ const GOLDEN: [&str; 4] = [
 /// Encodes a golden pattern as the firmware receives it (with its limits file if any),
 /// and records the host's supervision of those bytes.
 fn host_recording(d: &Scratch, name: &str) -> (String, std::path::PathBuf) {
-    let g = repo("tests/golden/supervise");
+    let g = repo(SUPERVISE_GOLDEN);
     let bin = d.out(&format!("{name}.bin"));
     let limits = format!("{g}/{name}.limits.toml");
     let json_path = format!("{g}/{name}.json");

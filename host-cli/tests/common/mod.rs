@@ -133,15 +133,46 @@ pub fn json(text: &str) -> serde_json::Value {
 /// The demo's pattern (20 Hz quadriceps ramp), as a repository path.
 pub const PATTERN: &str = "examples/patterns/quadriceps_ramp_20hz.json";
 
-/// `myostim simulate` of [`PATTERN`] for 5 s into `out` with the `extra` arguments.
-pub fn simulate_to(out: &Path, extra: &[&str]) -> Run {
-    let pattern = repo(PATTERN);
+/// The arguments of `myostim simulate` of `pattern` (a path) for 5 s into `out`, then
+/// `extra`.
+pub fn simulate_args<'a>(pattern: &'a str, out: &'a Path, extra: &[&'a str]) -> Vec<&'a str> {
     let mut args = vec![
         "simulate",
         "--pattern",
-        &pattern,
+        pattern,
         "--duration",
         "5",
+        "--out",
+        s(out),
+    ];
+    args.extend_from_slice(extra);
+    args
+}
+
+/// `myostim simulate` of [`PATTERN`] for 5 s into `out` with the `extra` arguments.
+pub fn simulate_to(out: &Path, extra: &[&str]) -> Run {
+    let pattern = repo(PATTERN);
+    run_ok(&simulate_args(&pattern, out, extra))
+}
+
+/// The golden supervision case `tests/golden/supervise/clamped_triplets` (pattern and
+/// limits), as the path of its directory.
+pub const SUPERVISE_GOLDEN: &str = "tests/golden/supervise";
+
+/// `myostim pattern supervise` of the golden `clamped_triplets` pattern within its
+/// limits, pulses into `out`, with the `extra` arguments; asserts success.
+pub fn supervise_clamped_triplets(out: &Path, extra: &[&str]) -> Run {
+    let g = repo(SUPERVISE_GOLDEN);
+    let (pattern, limits) = (
+        format!("{g}/clamped_triplets.json"),
+        format!("{g}/clamped_triplets.limits.toml"),
+    );
+    let mut args = vec![
+        "pattern",
+        "supervise",
+        &pattern,
+        "--limits",
+        &limits,
         "--out",
         s(out),
     ];
