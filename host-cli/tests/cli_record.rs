@@ -433,12 +433,18 @@ fn stim_channels(p: &Path) -> String {
 fn a_firmware_log_gives_the_host_recordings_messages() {
     let d = Scratch::new("rec", "fw");
     let data = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/firmware");
+    // The host's recording of every golden pattern, made once for both checks.
+    let hosts = GOLDEN.map(|name| host_recording(&d, name));
+    let host_of = |name: &str| {
+        let i = GOLDEN.iter().position(|g| *g == name).unwrap();
+        hosts[i].clone()
+    };
     // Logs of the firmware itself (QEMU) on two golden patterns.
     for (name, pulses, events) in [
         ("clamped_triplets", 59, 92),
         ("two_channels_doublets_ramps", 118, 7),
     ] {
-        let (bin, host) = host_recording(&d, name);
+        let (bin, host) = host_of(name);
         let out = d.out(&format!("{name}.fw.mcap"));
         let log = format!("{data}/{name}.log");
         let r = ok(&[
@@ -466,8 +472,7 @@ fn a_firmware_log_gives_the_host_recordings_messages() {
     // Every golden pattern: a log written from the host's own pulse and event lists in
     // the firmware's format (event values as the bits of their f64, `x` + 16 hex
     // digits), converted, gives the host recording's messages.
-    for name in GOLDEN {
-        let (bin, host) = host_recording(&d, name);
+    for (name, (bin, host)) in GOLDEN.into_iter().zip(&hosts) {
         let pulses = fs::read_to_string(d.out(&format!("{name}.host.csv"))).unwrap();
         let events = fs::read_to_string(d.out(&format!("{name}.host.events.csv"))).unwrap();
         let channels = json(&ok(&["pattern", "validate", &bin, "--json"]).stdout)["channels"]
@@ -581,7 +586,7 @@ fn a_bad_firmware_log_names_line_and_problem_and_writes_nothing() {
         assert!(d.out_entries().is_empty(), "{:?}", d.out_entries());
     }
     // A pattern whose channels do not match the log's.
-    let one = repo("examples/patterns/quadriceps_ramp_20hz.json");
+    let one = repo(PATTERN);
     let log = d.write_input("good.log", &good);
     fails(
         &[
