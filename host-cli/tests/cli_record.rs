@@ -475,7 +475,7 @@ fn a_firmware_log_gives_the_host_recordings_messages() {
     for (name, (bin, host)) in GOLDEN.into_iter().zip(&hosts) {
         let pulses = fs::read_to_string(d.out(&format!("{name}.host.csv"))).unwrap();
         let events = fs::read_to_string(d.out(&format!("{name}.host.events.csv"))).unwrap();
-        let channels = json(&ok(&["pattern", "validate", &bin, "--json"]).stdout)["channels"]
+        let channels = json(&ok(&["pattern", "validate", bin, "--json"]).stdout)["channels"]
             .as_array()
             .unwrap()
             .len();
@@ -509,12 +509,12 @@ fn a_firmware_log_gives_the_host_recordings_messages() {
             "convert-firmware",
             s(&path),
             "--pattern",
-            &bin,
+            bin,
             "--out",
             s(&out),
             "-q",
         ]);
-        assert_eq!(stim_channels(&out), stim_channels(&host), "{name}");
+        assert_eq!(stim_channels(&out), stim_channels(host), "{name}");
     }
 }
 
