@@ -9,8 +9,8 @@ use std::path::Path;
 mod common;
 
 use common::{
-    fails, json, repo, run_ok as ok, s, simulate_recorded as simulate, simulate_to, Scratch,
-    PATTERN,
+    fails, json, repo, run_ok as ok, s, simulate_args, simulate_recorded as simulate, simulate_to,
+    supervise_clamped_triplets, Scratch, PATTERN, SUPERVISE_GOLDEN,
 };
 
 #[test]
@@ -59,19 +59,8 @@ fn simulate_records_knee_and_muscle_channels() {
 fn supervise_records_pulses_and_events() {
     let d = Scratch::new("rec", "sup");
     let rec = d.out("s.mcap");
-    let g = repo("tests/golden/supervise");
-    let r = ok(&[
-        "pattern",
-        "supervise",
-        &format!("{g}/clamped_triplets.json"),
-        "--limits",
-        &format!("{g}/clamped_triplets.limits.toml"),
-        "--out",
-        s(&d.out("p.csv")),
-        "--record",
-        s(&rec),
-        "--json",
-    ]);
+    let g = repo(SUPERVISE_GOLDEN);
+    let r = supervise_clamped_triplets(&d.out("p.csv"), &["--record", s(&rec), "--json"]);
     let summary = json(&r.stdout);
     let info = json(&ok(&["record", "info", s(&rec), "--json"]).stdout);
     let ch = info["channels"].as_array().unwrap();
@@ -116,18 +105,9 @@ fn failed_record_leaves_no_file() {
     let d = Scratch::new("rec", "norec");
     let pattern = repo(PATTERN);
     let rec = d.out("missing-dir/t.mcap");
+    let out = d.out("t.csv");
     fails(
-        &[
-            "simulate",
-            "--pattern",
-            &pattern,
-            "--duration",
-            "5",
-            "--out",
-            s(&d.out("t.csv")),
-            "--record",
-            s(&rec),
-        ],
+        &simulate_args(&pattern, &out, &["--record", s(&rec)]),
         &["cannot write", "t.mcap"],
     );
     assert!(d.out_entries().is_empty(), "{:?}", d.out_entries());
@@ -411,7 +391,7 @@ const GOLDEN: [&str; 4] = [
 /// Encodes a golden pattern as the firmware receives it (with its limits file if any),
 /// and records the host's supervision of those bytes.
 fn host_recording(d: &Scratch, name: &str) -> (String, std::path::PathBuf) {
-    let g = repo("tests/golden/supervise");
+    let g = repo(SUPERVISE_GOLDEN);
     let bin = d.out(&format!("{name}.bin"));
     let limits = format!("{g}/{name}.limits.toml");
     let json_path = format!("{g}/{name}.json");
@@ -453,12 +433,18 @@ fn stim_channels(p: &Path) -> String {
 fn a_firmware_log_gives_the_host_recordings_messages() {
     let d = Scratch::new("rec", "fw");
     let data = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/firmware");
+    // The host's recording of every golden pattern, made once for both checks.
+    let hosts = GOLDEN.map(|name| host_recording(&d, name));
+    let host_of = |name: &str| {
+        let i = GOLDEN.iter().position(|g| *g == name).unwrap();
+        hosts[i].clone()
+    };
     // Logs of the firmware itself (QEMU) on two golden patterns.
     for (name, pulses, events) in [
         ("clamped_triplets", 59, 92),
         ("two_channels_doublets_ramps", 118, 7),
     ] {
-        let (bin, host) = host_recording(&d, name);
+        let (bin, host) = host_of(name);
         let out = d.out(&format!("{name}.fw.mcap"));
         let log = format!("{data}/{name}.log");
         let r = ok(&[
@@ -486,11 +472,10 @@ fn a_firmware_log_gives_the_host_recordings_messages() {
     // Every golden pattern: a log written from the host's own pulse and event lists in
     // the firmware's format (event values as the bits of their f64, `x` + 16 hex
     // digits), converted, gives the host recording's messages.
-    for name in GOLDEN {
-        let (bin, host) = host_recording(&d, name);
+    for (name, (bin, host)) in GOLDEN.into_iter().zip(&hosts) {
         let pulses = fs::read_to_string(d.out(&format!("{name}.host.csv"))).unwrap();
         let events = fs::read_to_string(d.out(&format!("{name}.host.events.csv"))).unwrap();
-        let channels = json(&ok(&["pattern", "validate", &bin, "--json"]).stdout)["channels"]
+        let channels = json(&ok(&["pattern", "validate", bin, "--json"]).stdout)["channels"]
             .as_array()
             .unwrap()
             .len();
@@ -524,12 +509,12 @@ fn a_firmware_log_gives_the_host_recordings_messages() {
             "convert-firmware",
             s(&path),
             "--pattern",
-            &bin,
+            bin,
             "--out",
             s(&out),
             "-q",
         ]);
-        assert_eq!(stim_channels(&out), stim_channels(&host), "{name}");
+        assert_eq!(stim_channels(&out), stim_channels(host), "{name}");
     }
 }
 
@@ -601,7 +586,7 @@ fn a_bad_firmware_log_names_line_and_problem_and_writes_nothing() {
         assert!(d.out_entries().is_empty(), "{:?}", d.out_entries());
     }
     // A pattern whose channels do not match the log's.
-    let one = repo("examples/patterns/quadriceps_ramp_20hz.json");
+    let one = repo(PATTERN);
     let log = d.write_input("good.log", &good);
     fails(
         &[
