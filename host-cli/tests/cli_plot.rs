@@ -10,8 +10,8 @@ use std::path::{Path, PathBuf};
 mod common;
 
 use common::{
-    fails, json, repo, run_ok as ok, s, simulate_recorded as simulate, simulate_to, Scratch,
-    PATTERN,
+    fails, json, repo, run_ok as ok, s, simulate_recorded as simulate, simulate_to,
+    supervise_clamped_triplets, Scratch, PATTERN,
 };
 
 /// Checks a PNG file's structure (signature, IHDR first, IEND last, chunk lengths that
@@ -104,17 +104,7 @@ fn plot_draws_trajectories_patterns_pulses_and_opensim_tables() {
     v["columns"]["reference_knee_flexion_deg"] = serde_json::json!(vec![40.0; n]);
     fs::write(&tj, v.to_string()).unwrap();
     let pulses = d.out("p.csv");
-    let g = repo("tests/golden/supervise");
-    ok(&[
-        "pattern",
-        "supervise",
-        &format!("{g}/clamped_triplets.json"),
-        "--limits",
-        &format!("{g}/clamped_triplets.limits.toml"),
-        "--out",
-        s(&pulses),
-        "-q",
-    ]);
+    supervise_clamped_triplets(&pulses, &["-q"]);
     let sto = repo("crates/myostim-host/testdata/opensim/knee_swing_id.sto");
     let cases: [(&str, &str, usize, &[&str]); 5] = [
         (
