@@ -39,8 +39,8 @@ use plotters::prelude::*;
 mod results;
 
 pub use results::{
-    coact_cycle_figure, coact_fatigue_figure, synthesis_comparison_figure, synthesis_figure,
-    CoactCycle, CoactFatigue, SynthesisReport,
+    coact_cycle_figure, coact_fatigue_figure, normalised_energies, synthesis_comparison_figure,
+    synthesis_figure, CoactCycle, CoactFatigue, SynthesisReport,
 };
 
 use crate::opensim::StoTable;
@@ -1066,7 +1066,7 @@ impl PlotInput {
             }
             let mut reports = Vec::new();
             for p in paths {
-                reports.push(SynthesisReport::from_json(&results::read_json(p)?, p)?);
+                reports.push(SynthesisReport::read(p)?);
             }
             return Ok(PlotInput::Synthesis(reports));
         }

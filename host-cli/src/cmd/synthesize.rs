@@ -2,8 +2,9 @@
 
 use std::path::PathBuf;
 
-use anyhow::{bail, Context, Result};
+use anyhow::{bail, Result};
 use myostim_host::io::write_atomic;
+use myostim_host::plot::{normalised_energies, SynthesisReport};
 use myostim_host::record::{
     record_pulses, record_synthesis_iterations, record_trajectory, Recorder,
 };
@@ -127,35 +128,10 @@ pub fn run(args: &SynthesizeArgs, quiet: bool) -> Result<()> {
 /// Prints the criteria of synthesis reports as a table: raw values, and E_art and E_mus
 /// normalised by their largest value over the rows (as paper 1 Fig. 5b shows them).
 pub fn table(reports: &[PathBuf]) -> Result<()> {
-    let mut rows = Vec::new();
-    for p in reports {
-        let text = myostim_host::io::read_text(p)?;
-        let v: serde_json::Value = serde_json::from_str(&text)
-            .with_context(|| format!("report {}: not JSON", p.display()))?;
-        let num = |key: &str| -> Result<f64> {
-            v["criteria"][key]
-                .as_f64()
-                .with_context(|| format!("report {}: no number criteria.{key}", p.display()))
-        };
-        let name = v["strategy"]
-            .as_str()
-            .with_context(|| format!("report {}: no strategy", p.display()))?
-            .to_string();
-        let nrmsd = v["criteria"]["NRMSD_percent"].as_f64();
-        rows.push((
-            name,
-            v["status"].as_str().unwrap_or("?").to_string(),
-            num("E_art_W")?,
-            num("E_mus")?,
-            num("mean_R_co")?,
-            num("max_R_co")?,
-            nrmsd,
-            num("final_angle_deg")?,
-        ));
-    }
-    let max_art = rows.iter().map(|r| r.2).fold(0.0, f64::max);
-    let max_mus = rows.iter().map(|r| r.3).fold(0.0, f64::max);
-    let norm = |x: f64, m: f64| if m > 0.0 { x / m } else { 0.0 };
+    let rows = reports
+        .iter()
+        .map(|p| SynthesisReport::read(p))
+        .collect::<myostim_host::Result<Vec<_>>>()?;
     println!(
         "{:<20} {:<10} {:>9} {:>8} {:>7} {:>8} {:>9} {:>9} {:>9} {:>9}",
         "strategy",
@@ -169,19 +145,21 @@ pub fn table(reports: &[PathBuf]) -> Result<()> {
         "NRMSD/%",
         "final/deg"
     );
-    for r in &rows {
+    for (r, (art, mus)) in rows.iter().zip(normalised_energies(&rows)) {
         println!(
             "{:<20} {:<10} {:>9.4} {:>8.3} {:>7.4} {:>8.3} {:>9.4} {:>9.4} {:>9} {:>9.2}",
-            r.0,
-            r.1,
-            r.2,
-            norm(r.2, max_art),
-            r.3,
-            norm(r.3, max_mus),
-            r.4,
-            r.5,
-            r.6.map(|n| format!("{n:.2}")).unwrap_or_else(|| "-".into()),
-            r.7
+            r.strategy,
+            r.status,
+            r.e_art_w,
+            art,
+            r.e_mus,
+            mus,
+            r.mean_r_co,
+            r.max_r_co,
+            r.nrmsd_percent
+                .map(|n| format!("{n:.2}"))
+                .unwrap_or_else(|| "-".into()),
+            r.final_angle_deg
         );
     }
     Ok(())

@@ -41,6 +41,11 @@ pub struct SynthesisReport {
 }
 
 impl SynthesisReport {
+    /// Reads the report file at `path`.
+    pub fn read(path: &Path) -> Result<Self> {
+        Self::from_json(&read_json(path)?, path)
+    }
+
     /// Reads a report from its JSON value; `origin` names the file in errors.
     pub fn from_json(v: &Value, origin: &Path) -> Result<Self> {
         let crit = v
@@ -230,9 +235,6 @@ pub fn synthesis_comparison_figure(reports: &[SynthesisReport], title: &str) -> 
     }
     let mut table = Panel::table("criteria (paper 1 eqs. 15–17, 19)", rows);
     table.span = 2;
-    let max_art = reports.iter().map(|r| r.e_art_w).fold(0.0, f64::max);
-    let max_mus = reports.iter().map(|r| r.e_mus).fold(0.0, f64::max);
-    let norm = |x: f64, m: f64| if m > 0.0 { x / m } else { 0.0 };
     let bars = Bars {
         categories: vec![
             "E_art / max".into(),
@@ -242,16 +244,8 @@ pub fn synthesis_comparison_figure(reports: &[SynthesisReport], title: &str) -> 
         groups: reports
             .iter()
             .zip(&names)
-            .map(|(r, n)| {
-                (
-                    n.clone(),
-                    vec![
-                        norm(r.e_art_w, max_art),
-                        norm(r.e_mus, max_mus),
-                        r.mean_r_co,
-                    ],
-                )
-            })
+            .zip(normalised_energies(reports))
+            .map(|((r, n), (art, mus))| (n.clone(), vec![art, mus, r.mean_r_co]))
             .collect(),
     };
     let per = |col: &str, style: Style| -> Vec<Series> {
@@ -345,6 +339,18 @@ pub struct CoactFatigue {
 }
 
 /// The JSON file `path`; an error names it.
+/// E_art and E_mus of each report divided by their largest over `reports` (0 where that
+/// largest is 0), as paper 1 Fig. 5b shows them.
+pub fn normalised_energies(reports: &[SynthesisReport]) -> Vec<(f64, f64)> {
+    let max_art = reports.iter().map(|r| r.e_art_w).fold(0.0, f64::max);
+    let max_mus = reports.iter().map(|r| r.e_mus).fold(0.0, f64::max);
+    let norm = |x: f64, m: f64| if m > 0.0 { x / m } else { 0.0 };
+    reports
+        .iter()
+        .map(|r| (norm(r.e_art_w, max_art), norm(r.e_mus, max_mus)))
+        .collect()
+}
+
 pub(super) fn read_json(path: &Path) -> Result<Value> {
     let text = crate::io::read_text(path)?;
     serde_json::from_str(&text).map_err(|e| table_error(path, format!("not valid JSON: {e}")))
@@ -822,6 +828,15 @@ mod tests {
             v["criteria"]["NRMSD_percent"] = Value::Null;
         }
         SynthesisReport::from_json(&v, Path::new("r.json")).unwrap()
+    }
+
+    /// Fig. 5b's normalisation: each energy over its largest; 0 where all are 0.
+    #[test]
+    fn energies_are_normalised_by_their_largest() {
+        let rs = [report("a", 2.0, 0.5, true), report("b", 4.0, 0.25, true)];
+        assert_eq!(normalised_energies(&rs), vec![(0.5, 1.0), (1.0, 0.5)]);
+        let zero = [report("a", 0.0, 0.0, true)];
+        assert_eq!(normalised_energies(&zero), vec![(0.0, 0.0)]);
     }
 
     #[test]
