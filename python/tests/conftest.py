@@ -90,3 +90,15 @@ def value_at(run: dict[str, np.ndarray], column: str, t_s: float) -> float:
 @pytest.fixture(scope="session")
 def at() -> Callable[[dict[str, np.ndarray], str, float], float]:
     return value_at
+
+
+@pytest.fixture
+def plt() -> object:
+    """matplotlib.pyplot on the Agg backend (the test skipped without matplotlib);
+    figures closed afterwards."""
+    mpl = pytest.importorskip("matplotlib")
+    mpl.use("Agg")
+    import matplotlib.pyplot as plt
+
+    yield plt
+    plt.close("all")

@@ -20,16 +20,6 @@ from conftest import REPO
 DATA = REPO / "data" / "gait2392_walk"
 
 
-@pytest.fixture
-def plt() -> object:
-    mpl = pytest.importorskip("matplotlib")
-    mpl.use("Agg")
-    import matplotlib.pyplot as plt
-
-    yield plt
-    plt.close("all")
-
-
 @pytest.fixture(scope="module")
 def cli() -> Path:
     """The `myostim` binary: $MYOSTIM_BIN, else built with cargo (a no-op when fresh)."""

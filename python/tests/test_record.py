@@ -271,22 +271,12 @@ def test_read_recording_errors(tmp_path: Path, simulated: tuple[Path, Path]) -> 
 # --------------------------------------------------------------------------------------
 
 
-@pytest.fixture
-def agg() -> object:
-    mpl = pytest.importorskip("matplotlib")
-    mpl.use("Agg")
-    import matplotlib.pyplot as plt
-
-    yield plt
-    plt.close("all")
-
-
 def _png_ok(path: Path) -> None:
     data = path.read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
 
 
-def test_plot_helpers_draw(agg: object, tmp_path: Path, ramp: myostim.Pattern,
+def test_plot_helpers_draw(plt: object, tmp_path: Path, ramp: myostim.Pattern,
                            ramp_run: dict[str, np.ndarray], supervised: tuple[Path, Path, Path]) -> None:
     import myostim.plot as mplot
 
