@@ -592,3 +592,47 @@ fn limits_show_output_parses_back_through_limits() {
         supervise_texts(&sc, &ramp, None)
     );
 }
+
+/// An embedded limits section cannot switch off the device's train-length limit: a
+/// shorter train break tightens to the longer one (it ends fewer trains), and survives
+/// as the ramp break. Before the fix the `.bin` played 100 pulses, 5 s without a pause,
+/// through a device limit of 1 s trains.
+#[test]
+fn embedded_limits_cannot_switch_off_the_devices_train_length_limit() {
+    let sc = Scratch::new("cli-pattern", "train_break");
+    let p = sc.write_input(
+        "p.json",
+        r#"{"format": "myostim-pattern", "version": 1, "duration_s": 5.0,
+            "channels": [{"muscle": "quadriceps", "t_s": [0], "pulse_width_us": 300,
+                          "amplitude_mA": 40, "frequency_Hz": 20}]}"#,
+    );
+    let steps = "max_amplitude_step_mA = 100\nmax_width_step_us = 420\n";
+    let device = sc.write_input(
+        "device.toml",
+        format!("[channels.default]\nmax_train_s = 1\n{steps}"),
+    );
+    let embedded = sc.write_input(
+        "embedded.toml",
+        format!("[channels.default]\ntrain_break_ms = 1\n{steps}"),
+    );
+    let bin = sc.input("p.bin");
+    run_ok(&[
+        "pattern",
+        "encode",
+        s(&p),
+        "--limits",
+        s(&embedded),
+        "--out",
+        s(&bin),
+    ]);
+    let (plain, plain_events) = supervise_texts(&sc, &p, Some(&device));
+    let (embedded_pulses, embedded_events) = supervise_texts(&sc, &bin, Some(&device));
+    let pulses = |t: &str| t.lines().count() - 1;
+    assert_eq!(pulses(&plain), 60, "{plain}");
+    assert_eq!(embedded_pulses, plain);
+    assert_eq!(embedded_events, plain_events);
+    assert!(
+        embedded_events.contains("train_too_long"),
+        "{embedded_events}"
+    );
+}

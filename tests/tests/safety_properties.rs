@@ -61,6 +61,8 @@ fn channel_limits() -> impl Strategy<Value = ChannelLimits> {
             1 => 5_000u32..=50_000,
             2 => 50_000u32..=1_000_000
         ],
+        // The ramp break as a share (%) of the train break.
+        prop_oneof![3 => Just(100u32), 1 => 0u32..=100],
     );
     (preset, a, b, 0u8..3).prop_map(|(preset, a, b, how)| {
         let r = ChannelLimits {
@@ -70,6 +72,7 @@ fn channel_limits() -> impl Strategy<Value = ChannelLimits> {
             max_frequency_mhz: a.3,
             min_interval_us: a.4,
             train_break_us: a.5,
+            ramp_break_us: (u64::from(a.5) * u64::from(b.7) / 100).max(1_000) as u32,
             max_train_us: a.6,
             max_charge_per_phase_nc: b.0,
             electrode_area_mm2: b.1,
@@ -232,8 +235,13 @@ fn quantized<T: Real>(cmd: &PulseCommand<T>) -> Option<(u32, u32, u32)> {
     ))
 }
 
+/// Plays `ops` through a supervisor with `limits`; every pulse and event is checked by
+/// the independent checker of `limits`, and every pulse also by a checker of each of
+/// `own` (the sets that `limits` were tightened from: a pulse within the tightened
+/// limits must be within each of them).
 fn run_stream<T: Real>(
     limits: Limits,
+    own: &[Limits],
     palette: &[PulseCommand<f32>],
     ops: &[Op],
     t0: u64,
@@ -250,6 +258,7 @@ fn run_stream<T: Real>(
         .collect();
     let mut s = Supervisor::new(limits, t0).map_err(|e| TestCaseError::fail(e.to_string()))?;
     let mut k = Checker::new(limits, t0);
+    let mut ks: Vec<Checker> = own.iter().map(|l| Checker::new(*l, t0)).collect();
     let mut t = t0;
     let mut last_submit = t0;
     for op in ops {
@@ -266,10 +275,12 @@ fn run_stream<T: Real>(
                 };
                 if !k.estop {
                     k.watch(at);
+                    ks.iter_mut().for_each(|c| c.watch(at));
                 }
                 let out = s.submit(cmd, at, &mut sink);
                 for e in &evs {
                     k.event(e)?;
+                    ks.iter_mut().for_each(|c| c.follow_event(e));
                 }
                 // A clamp to zero (a zero limit, or a charge limit that leaves no
                 // width) is a refusal.
@@ -298,6 +309,9 @@ fn run_stream<T: Real>(
                         );
                         check!(at >= last_submit, "out-of-order command at {at} emitted");
                         k.pulse(&p)?;
+                        for c in &mut ks {
+                            c.pulse(&p)?;
+                        }
                         // Every change from the request is an event.
                         let q = quantized(cmd);
                         check!(
@@ -377,13 +391,16 @@ fn run_stream<T: Real>(
                 t += dt;
                 s.feed(t);
                 k.feed(t);
+                ks.iter_mut().for_each(|c| c.feed(t));
             }
             Op::Tick { dt } => {
                 t += dt;
                 k.watch(t);
+                ks.iter_mut().for_each(|c| c.watch(t));
                 let on = s.tick(t, &mut sink);
                 for e in &evs {
                     k.event(e)?;
+                    ks.iter_mut().for_each(|c| c.follow_event(e));
                 }
                 k.tick_result(t, on)?;
                 check!(
@@ -395,6 +412,7 @@ fn run_stream<T: Real>(
                 t += dt;
                 s.emergency_stop(t, &mut sink);
                 k.estop();
+                ks.iter_mut().for_each(|c| c.estop());
                 for e in &evs {
                     k.event(e)?;
                 }
@@ -404,6 +422,7 @@ fn run_stream<T: Real>(
                 t += dt;
                 s.reset_emergency_stop(t, &mut sink);
                 k.reset_estop();
+                ks.iter_mut().for_each(|c| c.reset_estop());
                 for e in &evs {
                     k.event(e)?;
                 }
@@ -415,10 +434,36 @@ fn run_stream<T: Real>(
                     k.event(e)?;
                 }
                 k.rearm(t, ok)?;
+                for c in &mut ks {
+                    c.rearm(t, ok)?;
+                }
             }
         }
     }
     k.counts(&s, |_| true)
+}
+
+/// Plays a stream through limits tightened from `own`. Two valid sets always tighten
+/// to valid ones, but for the frequency range: one set's minimum can exceed the other's
+/// maximum, and then no supervisor starts (nothing plays, which is safe).
+fn play_tightened(
+    tight: Limits,
+    own: &[Limits],
+    palette: &[PulseCommand<f32>],
+    ops: &[Op],
+    t0: u64,
+) -> Result<(), TestCaseError> {
+    match tight.check() {
+        Ok(()) => run_stream::<f32>(tight, own, palette, ops, t0),
+        Err(e) => {
+            check!(e.field == "min_frequency_mhz", "tightened limits broke {e}");
+            check!(
+                Supervisor::new(tight, t0).is_err(),
+                "a supervisor started with {e}"
+            );
+            Ok(())
+        }
+    }
 }
 
 proptest! {
@@ -430,13 +475,26 @@ proptest! {
     /// event, and every event is counted.
     #[test]
     fn command_streams_never_break_a_limit_f32((l, palette, ops, t0) in stream()) {
-        run_stream::<f32>(l, &palette, &ops, t0)?;
+        run_stream::<f32>(l, &[], &palette, &ops, t0)?;
+    }
+
+    /// (a) Limits tightened from two sets (a device's own and a pattern's embedded
+    /// ones, in either order): every emitted pulse is within the tightened limits and
+    /// within each of the two sets, as each set's own checker sees it.
+    #[test]
+    fn tightened_limits_never_break_either_set(
+        (a, palette, ops, t0) in stream(),
+        b in limits(),
+        swap in any::<bool>(),
+    ) {
+        let (first, second) = if swap { (b, a) } else { (a, b) };
+        play_tightened(first.tighten(&second), &[first, second], &palette, &ops, t0)?;
     }
 
     /// (a) The same with f64 commands (the host's float type).
     #[test]
     fn command_streams_never_break_a_limit_f64((l, palette, ops, t0) in stream()) {
-        run_stream::<f64>(l, &palette, &ops, t0)?;
+        run_stream::<f64>(l, &[], &palette, &ops, t0)?;
     }
 }
 
@@ -786,7 +844,7 @@ fn the_generators_reach_the_supervisors_decisions() {
         let (p, _) = run_pattern::<f32>(l, &spec, tick, &actions).unwrap();
         pulses += p;
     }
-    for _ in 0..64 {
+    for _ in 0..512 {
         let (l, palette, ops, t0) = stream().new_tree(&mut runner).unwrap().current();
         let mut s = Supervisor::new(l, t0).unwrap();
         let mut t = t0;
@@ -835,4 +893,325 @@ fn the_generators_reach_the_supervisors_decisions() {
         missing.is_empty(),
         "command streams never reached {missing:?}"
     );
+}
+
+// ---------------------------------------------------------------------------------
+// Limits files: random TOML read by the host, checked against a hand-written table of
+// ranges and stricter sides, then combined (device file and embedded file, either
+// order) and played.
+// ---------------------------------------------------------------------------------
+
+/// A limits-file key as this test knows it, written out independently of the core's
+/// field table: scale (core units per file unit), whether the lower value is the
+/// stricter, the range in core units, whether it is a count.
+struct Key {
+    key: &'static str,
+    scale: f64,
+    lower_is_stricter: bool,
+    min: u64,
+    max: u64,
+    count: bool,
+}
+
+const fn key(key: &'static str, scale: f64, lower: bool, min: u64, max: u64) -> Key {
+    Key {
+        key,
+        scale,
+        lower_is_stricter: lower,
+        min,
+        max,
+        count: false,
+    }
+}
+
+const DEVICE_KEYS: [Key; 4] = [
+    Key {
+        key: "channel_count",
+        scale: 1.0,
+        lower_is_stricter: true,
+        min: 1,
+        max: 8,
+        count: true,
+    },
+    key("watchdog_timeout_ms", 1e3, true, 1_000, 10_000_000),
+    key("min_channel_gap_us", 1.0, false, 0, 10_000),
+    key("max_schedule_delay_us", 1.0, true, 0, 20_000),
+];
+
+const CHANNEL_KEYS: [Key; 15] = [
+    key("max_amplitude_mA", 1e3, true, 0, 130_000),
+    key("max_phase_width_us", 1.0, true, 0, 420),
+    key("min_frequency_Hz", 1e3, false, 1, 200_000),
+    key("max_frequency_Hz", 1e3, true, 1, 200_000),
+    key("min_interval_us", 1.0, false, 1_000, 1_000_000),
+    key("train_break_ms", 1e3, false, 1_000, 60_000_000),
+    key("ramp_break_ms", 1e3, true, 1_000, 60_000_000),
+    key("max_train_s", 1e6, true, 1_000, 3_600_000_000),
+    key("max_charge_per_phase_uC", 1e3, true, 0, 100_000),
+    key("electrode_area_cm2", 1e2, true, 1, 1_000_000),
+    key("max_charge_density_uC_per_cm2", 1e3, true, 0, 1_000_000),
+    key("max_amplitude_step_mA", 1e3, true, 1, 130_000),
+    key("max_width_step_us", 1.0, true, 1, 420),
+    key("max_interphase_gap_us", 1.0, true, 0, 1_000),
+    key("max_on_time_per_s_ms", 1e3, true, 0, 1_000_000),
+];
+
+/// How a value is drawn relative to the key's range (core units).
+#[derive(Debug, Clone, Copy)]
+enum Draw {
+    /// Between two whole core units: n + f.
+    Between(u64, f64),
+    /// Exactly at the minimum or the maximum.
+    AtMin,
+    AtMax,
+    /// Half a unit or a whole unit past the minimum or the maximum.
+    PastMin(f64),
+    PastMax(f64),
+    /// A whole value in range.
+    Whole(u64),
+}
+
+fn draw() -> impl Strategy<Value = Draw> {
+    prop_oneof![
+        4 => (any::<u64>(), 0.01f64..0.99).prop_map(|(n, f)| Draw::Between(n, f)),
+        1 => Just(Draw::AtMin),
+        1 => Just(Draw::AtMax),
+        1 => prop_oneof![Just(0.5), Just(1.0)].prop_map(Draw::PastMin),
+        1 => prop_oneof![Just(0.5), Just(1.0)].prop_map(Draw::PastMax),
+        3 => any::<u64>().prop_map(Draw::Whole),
+    ]
+}
+
+/// The value in the file's unit that `d` gives for `k`.
+fn file_value(k: &Key, d: Draw) -> f64 {
+    let span = k.max - k.min;
+    let core = match d {
+        Draw::Between(n, f) => (k.min + n % span.max(1)) as f64 + f,
+        Draw::AtMin => k.min as f64,
+        Draw::AtMax => k.max as f64,
+        Draw::PastMin(x) => k.min as f64 - x,
+        Draw::PastMax(x) => k.max as f64 + x,
+        Draw::Whole(n) => (k.min + n % (span + 1)) as f64,
+    };
+    core / k.scale
+}
+
+/// What the host must make of `v` for `k`: the core value, rounded toward the stricter
+/// side (a value within 1e-9 of a whole unit is that unit), or None if refused.
+fn expected(k: &Key, v: f64) -> Option<u64> {
+    if k.count && v.fract() != 0.0 {
+        return None;
+    }
+    let y = v * k.scale;
+    let r = y.round();
+    let n = if (y - r).abs() <= 1e-9 * r.abs().max(1.0) {
+        r
+    } else if k.lower_is_stricter {
+        y.floor()
+    } else {
+        y.ceil()
+    };
+    (n >= k.min as f64 && n <= k.max as f64).then_some(n as u64)
+}
+
+/// A random limits file: some device keys, a `[channels.default]` table with some
+/// keys (and a preset), and maybe one channel's table. Returns the text and what was
+/// written: (table, key index, value) with table None for `[device]`.
+fn limits_file() -> impl Strategy<Value = (String, Vec<(Option<u8>, usize, f64)>, bool)> {
+    (
+        prop::collection::vec((0usize..4, draw()), 0..3),
+        prop::collection::vec((0usize..15, draw()), 0..5),
+        prop::option::of((0u8..8, prop::collection::vec((0usize..15, draw()), 1..3))),
+        any::<bool>(),
+    )
+        .prop_map(|(dev, def, chan, implanted)| {
+            let mut text = String::from("[device]\n");
+            let mut written = Vec::new();
+            let mut seen = std::collections::HashSet::new();
+            for (i, d) in dev {
+                if seen.insert((None, i)) {
+                    let v = file_value(&DEVICE_KEYS[i], d);
+                    text += &format!("{} = {v:?}\n", DEVICE_KEYS[i].key);
+                    written.push((None, i, v));
+                }
+            }
+            text += "[channels.default]\n";
+            if implanted {
+                text += "kind = \"implanted\"\n";
+            }
+            for (i, d) in def {
+                if seen.insert((Some(255), i)) {
+                    let v = file_value(&CHANNEL_KEYS[i], d);
+                    text += &format!("{} = {v:?}\n", CHANNEL_KEYS[i].key);
+                    written.push((Some(255), i, v));
+                }
+            }
+            if let Some((c, keys)) = chan {
+                text += &format!("[channels.{c}]\n");
+                for (i, d) in keys {
+                    if seen.insert((Some(c), i)) {
+                        let v = file_value(&CHANNEL_KEYS[i], d);
+                        text += &format!("{} = {v:?}\n", CHANNEL_KEYS[i].key);
+                        written.push((Some(c), i, v));
+                    }
+                }
+            }
+            (text, written, implanted)
+        })
+}
+
+/// A channel's value of `CHANNEL_KEYS[i]`, in core units.
+fn channel_value(c: &ChannelLimits, i: usize) -> u64 {
+    let values = [
+        u64::from(c.max_amplitude_ua),
+        u64::from(c.max_phase_width_us),
+        u64::from(c.min_frequency_mhz),
+        u64::from(c.max_frequency_mhz),
+        u64::from(c.min_interval_us),
+        u64::from(c.train_break_us),
+        u64::from(c.ramp_break_us),
+        c.max_train_us,
+        u64::from(c.max_charge_per_phase_nc),
+        u64::from(c.electrode_area_mm2),
+        u64::from(c.max_charge_density_nc_per_cm2),
+        u64::from(c.max_amplitude_step_ua),
+        u64::from(c.max_width_step_us),
+        u64::from(c.max_interphase_gap_us),
+        u64::from(c.max_on_time_per_s_us),
+    ];
+    values[i]
+}
+
+fn device_value(l: &Limits, i: usize) -> u64 {
+    [
+        u64::from(l.channel_count),
+        u64::from(l.watchdog_timeout_us),
+        u64::from(l.min_channel_gap_us),
+        u64::from(l.max_schedule_delay_us),
+    ][i]
+}
+
+/// Reads a generated file and checks the host's reading against the hand-written
+/// table: every value converted toward its stricter side (never looser than written),
+/// refused exactly when out of range, a fractional count, or breaking a range that
+/// depends on another key. Returns the limits read, if any.
+fn read_checked(
+    text: &str,
+    written: &[(Option<u8>, usize, f64)],
+    implanted: bool,
+) -> Result<Option<Limits>, TestCaseError> {
+    let got = myostim_host::limits::from_toml(text);
+    let mut ok = true;
+    for &(_, i, v) in written.iter().filter(|w| w.0.is_none()) {
+        ok &= expected(&DEVICE_KEYS[i], v).is_some();
+    }
+    // Resolve each channel as the file says: the preset, the default table's keys,
+    // then the channel's own; a table that sets train_break_ms without ramp_break_ms
+    // sets the ramp break to it.
+    let preset = if implanted {
+        ChannelLimits::IMPLANTED
+    } else {
+        ChannelLimits::SURFACE
+    };
+    let mut want = [[0u64; 15]; MAX_CHANNELS];
+    for (c, w) in want.iter_mut().enumerate() {
+        for (i, x) in w.iter_mut().enumerate() {
+            *x = channel_value(&preset, i);
+        }
+        for table in [Some(255u8), Some(c as u8)] {
+            let keys: Vec<_> = written.iter().filter(|x| x.0 == table).collect();
+            let mut ramp = false;
+            for &&(_, i, v) in &keys {
+                match expected(&CHANNEL_KEYS[i], v) {
+                    Some(n) => w[i] = n,
+                    None => ok = false,
+                }
+                ramp |= i == 6;
+            }
+            if !ramp && keys.iter().any(|x| x.1 == 5) {
+                w[6] = w[5];
+            }
+        }
+        ok &= w[2] <= w[3] && w[6] <= w[5];
+    }
+    match got {
+        Ok(l) => {
+            check!(ok, "accepted, but should be refused:\n{text}\n{l:?}");
+            for &(t, i, v) in written {
+                let (got, k) = match t {
+                    None => (device_value(&l, i), &DEVICE_KEYS[i]),
+                    Some(c) => {
+                        let ch = if c == 255 { 0 } else { c };
+                        // A default key may be overridden by the channel's table.
+                        if c == 255 && written.iter().any(|x| x.0 == Some(0) && x.1 == i) {
+                            continue;
+                        }
+                        (
+                            channel_value(&l.channels[usize::from(ch)], i),
+                            &CHANNEL_KEYS[i],
+                        )
+                    }
+                };
+                let back = got as f64 / k.scale;
+                let tol = 1e-9 * v.abs().max(1.0 / k.scale);
+                check!(
+                    if k.lower_is_stricter {
+                        back <= v + tol
+                    } else {
+                        back >= v - tol
+                    },
+                    "{} = {v:?} read as {got} ({back}): looser than written\n{text}",
+                    k.key
+                );
+                check!(
+                    Some(got) == expected(k, v),
+                    "{} = {v:?} read as {got}, expected {:?}\n{text}",
+                    k.key,
+                    expected(k, v)
+                );
+            }
+            for (c, w) in want.iter().enumerate() {
+                for (i, &x) in w.iter().enumerate() {
+                    check!(
+                        channel_value(&l.channels[c], i) == x,
+                        "channel {c}: {} = {} read, {x} expected\n{text}",
+                        CHANNEL_KEYS[i].key,
+                        channel_value(&l.channels[c], i)
+                    );
+                }
+            }
+            Ok(Some(l))
+        }
+        Err(e) => {
+            check!(!ok, "refused, but should be accepted: {e}\n{text}");
+            let msg = e.to_string();
+            check!(
+                msg.contains(" = ") && (msg.contains("range") || msg.contains("whole")),
+                "the message does not name the key, value and range: {msg}"
+            );
+            Ok(None)
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(cases(512))]
+
+    /// Limits files: the host reads every value toward its stricter side (or refuses
+    /// it, naming key, value and range), and a device file combined with an embedded
+    /// file, in either order, never lets a pulse out that breaks either file's limits.
+    #[test]
+    fn limits_files_convert_toward_safety_and_combine_safely(
+        (dev_text, dev_written, dev_implanted) in limits_file(),
+        (emb_text, emb_written, emb_implanted) in limits_file(),
+        (_, palette, ops, t0) in stream(),
+    ) {
+        let dev = read_checked(&dev_text, &dev_written, dev_implanted)?;
+        let emb = read_checked(&emb_text, &emb_written, emb_implanted)?;
+        if let (Some(d), Some(e)) = (dev, emb) {
+            for tight in [d.tighten(&e), e.tighten(&d)] {
+                play_tightened(tight, &[d, e], &palette, &ops, t0)?;
+            }
+        }
+    }
 }

@@ -2,7 +2,7 @@
 //! the firmware decodes, in `no_std`, without an allocator.
 //!
 //! ```text
-//! [ version: u8 = 1 ][ postcard(DevicePattern) ][ CRC-32 of all before it: u32 LE ]
+//! [ version: u8 = 2 ][ postcard(DevicePattern) ][ CRC-32 of all before it: u32 LE ]
 //! ```
 //!
 //! The CRC is CRC-32/ISO-HDLC (the IEEE 802.3 polynomial, reflected, as in zlib and
@@ -18,7 +18,7 @@ use crate::safety::{LimitError, Limits, MAX_CHANNELS};
 use crate::units::Micros;
 
 /// The version byte this code reads and writes.
-pub const VERSION: u8 = 1;
+pub const VERSION: u8 = 2;
 /// The most samples a device pattern holds (all channels together).
 pub const MAX_SAMPLES: usize = 512;
 
@@ -533,14 +533,14 @@ mod tests {
         }
         // A wrong version with a valid CRC is named.
         let mut b = bytes.to_vec();
-        b[0] = 2;
+        b[0] = VERSION - 1;
         let crc = crc32(&b[..n - 4]);
         b[n - 4..].copy_from_slice(&crc.to_le_bytes());
         assert_eq!(
             decode(&b),
             Err(DecodeError::BadVersion {
-                found: 2,
-                expected: 1
+                found: VERSION - 1,
+                expected: VERSION
             })
         );
     }

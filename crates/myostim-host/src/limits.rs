@@ -21,182 +21,13 @@
 //! the table, the key, the value and the range. Configuration can only lower the
 //! code's ceilings (420 µs, 130 mA): a file asking more is refused, not clamped.
 
-use std::collections::BTreeMap;
-
+use myostim_core::safety::fields::{
+    channel_field, device_field, Field, Stricter, CHANNEL_FIELDS, DEVICE_FIELDS,
+};
 use myostim_core::safety::{ChannelLimits, LimitError, Limits, MAX_CHANNELS};
-use serde::{Deserialize, Serialize};
+use toml::{Table, Value};
 
 use crate::{Error, Result};
-
-#[derive(Debug, Clone, Default, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct DeviceFile {
-    #[serde(skip_serializing_if = "Option::is_none")]
-    channel_count: Option<f64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    watchdog_timeout_ms: Option<f64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    min_channel_gap_us: Option<f64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    max_schedule_delay_us: Option<f64>,
-}
-
-#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-struct ChannelFile {
-    #[serde(skip_serializing_if = "Option::is_none")]
-    kind: Option<String>,
-    #[serde(rename = "max_amplitude_mA", skip_serializing_if = "Option::is_none")]
-    max_amplitude_ma: Option<f64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    max_phase_width_us: Option<f64>,
-    #[serde(rename = "min_frequency_Hz", skip_serializing_if = "Option::is_none")]
-    min_frequency_hz: Option<f64>,
-    #[serde(rename = "max_frequency_Hz", skip_serializing_if = "Option::is_none")]
-    max_frequency_hz: Option<f64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    min_interval_us: Option<f64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    train_break_ms: Option<f64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    max_train_s: Option<f64>,
-    #[serde(
-        rename = "max_charge_per_phase_uC",
-        skip_serializing_if = "Option::is_none"
-    )]
-    max_charge_per_phase_uc: Option<f64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    electrode_area_cm2: Option<f64>,
-    #[serde(
-        rename = "max_charge_density_uC_per_cm2",
-        skip_serializing_if = "Option::is_none"
-    )]
-    max_charge_density_uc_per_cm2: Option<f64>,
-    #[serde(
-        rename = "max_amplitude_step_mA",
-        skip_serializing_if = "Option::is_none"
-    )]
-    max_amplitude_step_ma: Option<f64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    max_width_step_us: Option<f64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    max_interphase_gap_us: Option<f64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    max_on_time_per_s_ms: Option<f64>,
-}
-
-#[derive(Debug, Clone, Default, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct LimitsFile {
-    #[serde(default)]
-    device: DeviceFile,
-    #[serde(default)]
-    channels: BTreeMap<String, ChannelFile>,
-}
-
-/// One key of a channel table: its file name, and the factor from the file's unit to
-/// the core's integer unit, and the core's field name.
-struct Key {
-    file: &'static str,
-    core: &'static str,
-    scale: f64,
-}
-
-const CHANNEL_KEYS: [Key; 14] = [
-    Key {
-        file: "max_amplitude_mA",
-        core: "max_amplitude_ua",
-        scale: 1000.0,
-    },
-    Key {
-        file: "max_phase_width_us",
-        core: "max_phase_width_us",
-        scale: 1.0,
-    },
-    Key {
-        file: "min_frequency_Hz",
-        core: "min_frequency_mhz",
-        scale: 1000.0,
-    },
-    Key {
-        file: "max_frequency_Hz",
-        core: "max_frequency_mhz",
-        scale: 1000.0,
-    },
-    Key {
-        file: "min_interval_us",
-        core: "min_interval_us",
-        scale: 1.0,
-    },
-    Key {
-        file: "train_break_ms",
-        core: "train_break_us",
-        scale: 1000.0,
-    },
-    Key {
-        file: "max_train_s",
-        core: "max_train_us",
-        scale: 1.0e6,
-    },
-    Key {
-        file: "max_charge_per_phase_uC",
-        core: "max_charge_per_phase_nc",
-        scale: 1000.0,
-    },
-    Key {
-        file: "electrode_area_cm2",
-        core: "electrode_area_mm2",
-        scale: 100.0,
-    },
-    Key {
-        file: "max_charge_density_uC_per_cm2",
-        core: "max_charge_density_nc_per_cm2",
-        scale: 1000.0,
-    },
-    Key {
-        file: "max_amplitude_step_mA",
-        core: "max_amplitude_step_ua",
-        scale: 1000.0,
-    },
-    Key {
-        file: "max_width_step_us",
-        core: "max_width_step_us",
-        scale: 1.0,
-    },
-    Key {
-        file: "max_interphase_gap_us",
-        core: "max_interphase_gap_us",
-        scale: 1.0,
-    },
-    Key {
-        file: "max_on_time_per_s_ms",
-        core: "max_on_time_per_s_us",
-        scale: 1000.0,
-    },
-];
-
-const DEVICE_KEYS: [Key; 4] = [
-    Key {
-        file: "channel_count",
-        core: "channel_count",
-        scale: 1.0,
-    },
-    Key {
-        file: "watchdog_timeout_ms",
-        core: "watchdog_timeout_us",
-        scale: 1000.0,
-    },
-    Key {
-        file: "min_channel_gap_us",
-        core: "min_channel_gap_us",
-        scale: 1.0,
-    },
-    Key {
-        file: "max_schedule_delay_us",
-        core: "max_schedule_delay_us",
-        scale: 1.0,
-    },
-];
 
 fn value_error(message: String) -> Error {
     Error::LimitsValue {
@@ -205,16 +36,70 @@ fn value_error(message: String) -> Error {
     }
 }
 
-/// The file's value `v` (in the key's unit) as the core's integer.
-fn to_int(table: &str, key: &Key, v: f64) -> Result<u64> {
-    let x = v * key.scale;
-    if !x.is_finite() || !(0.0..=1.0e15).contains(&x) {
+/// A value as the file wrote it, for messages (`421`, `419.5`, `0.0005`, `NaN`).
+fn written(v: &Value) -> String {
+    match v {
+        Value::Integer(i) => i.to_string(),
+        Value::Float(x) => format!("{x:?}"),
+        other => other.to_string(),
+    }
+}
+
+/// `f`'s range in the file's unit, for messages: `[0, 420] µs`.
+fn range<L>(f: &Field<L>, min: u64, max: u64) -> String {
+    format!("[{}, {}] {}", f.to_file(min), f.to_file(max), f.unit)
+        .trim_end()
+        .to_string()
+}
+
+/// The file's value `v` of field `f` as the core's integer, converted toward the
+/// stricter side (see [`myostim_core::safety::fields`]): a value on the lower side
+/// rounds down, one on the higher side up. A value within 10⁻⁹ (relative) of a whole
+/// core unit is that unit, so that decimal inputs such as `0.07` cm² (7 mm², which is
+/// 7.000000000000001 in binary) do not move. Counts must be whole numbers; values
+/// outside the field's range are refused with the range in the file's unit.
+fn convert<L>(table: &str, f: &Field<L>, v: &Value) -> Result<u64> {
+    let w = written(v);
+    let x = match v {
+        Value::Integer(i) => *i as f64,
+        Value::Float(x) => *x,
+        _ => {
+            return Err(value_error(format!(
+                "{table}.{} = {w}: expected a number ({})",
+                f.key, f.doc
+            )))
+        }
+    };
+    if !x.is_finite() {
         return Err(value_error(format!(
-            "{table}.{} = {v}: must be a finite number ≥ 0",
-            key.file
+            "{table}.{} = {w}: must be a finite number",
+            f.key
         )));
     }
-    Ok(x.round() as u64)
+    if f.whole && x.fract() != 0.0 {
+        return Err(value_error(format!(
+            "{table}.{} = {w}: must be a whole number",
+            f.key
+        )));
+    }
+    let y = x * f64::from(f.scale);
+    let r = y.round();
+    let n = if (y - r).abs() <= 1e-9 * r.abs().max(1.0) {
+        r
+    } else {
+        match f.stricter {
+            Stricter::Lower => y.floor(),
+            Stricter::Higher => y.ceil(),
+        }
+    };
+    if n < f.min as f64 || n > f.max as f64 {
+        return Err(value_error(format!(
+            "{table}.{} = {w} is outside the allowed range {}",
+            f.key,
+            range(f, f.min, f.max)
+        )));
+    }
+    Ok(n as u64)
 }
 
 fn preset(kind: &str, table: &str) -> Result<ChannelLimits> {
@@ -227,123 +112,112 @@ fn preset(kind: &str, table: &str) -> Result<ChannelLimits> {
     }
 }
 
-impl ChannelFile {
-    fn values(&self) -> [Option<f64>; 14] {
-        [
-            self.max_amplitude_ma,
-            self.max_phase_width_us,
-            self.min_frequency_hz,
-            self.max_frequency_hz,
-            self.min_interval_us,
-            self.train_break_ms,
-            self.max_train_s,
-            self.max_charge_per_phase_uc,
-            self.electrode_area_cm2,
-            self.max_charge_density_uc_per_cm2,
-            self.max_amplitude_step_ma,
-            self.max_width_step_us,
-            self.max_interphase_gap_us,
-            self.max_on_time_per_s_ms,
-        ]
-    }
+fn sub_table<'a>(name: &str, v: &'a Value) -> Result<&'a Table> {
+    v.as_table()
+        .ok_or_else(|| value_error(format!("{name}: expected a table ([{name}])")))
+}
 
-    fn from_limits(c: &ChannelLimits) -> Self {
-        let f = |x: u64, i: usize| Some(x as f64 / CHANNEL_KEYS[i].scale);
-        ChannelFile {
-            kind: None,
-            max_amplitude_ma: f(c.max_amplitude_ua.into(), 0),
-            max_phase_width_us: f(c.max_phase_width_us.into(), 1),
-            min_frequency_hz: f(c.min_frequency_mhz.into(), 2),
-            max_frequency_hz: f(c.max_frequency_mhz.into(), 3),
-            min_interval_us: f(c.min_interval_us.into(), 4),
-            train_break_ms: f(c.train_break_us.into(), 5),
-            max_train_s: f(c.max_train_us, 6),
-            max_charge_per_phase_uc: f(c.max_charge_per_phase_nc.into(), 7),
-            electrode_area_cm2: f(c.electrode_area_mm2.into(), 8),
-            max_charge_density_uc_per_cm2: f(c.max_charge_density_nc_per_cm2.into(), 9),
-            max_amplitude_step_ma: f(c.max_amplitude_step_ua.into(), 10),
-            max_width_step_us: f(c.max_width_step_us.into(), 11),
-            max_interphase_gap_us: f(c.max_interphase_gap_us.into(), 12),
-            max_on_time_per_s_ms: f(c.max_on_time_per_s_us.into(), 13),
-        }
-    }
+fn unknown_key<L>(table: &str, key: &str, fields: &[Field<L>], extra: &[&str]) -> Error {
+    let known: Vec<&str> = extra
+        .iter()
+        .copied()
+        .chain(fields.iter().map(|f| f.key))
+        .collect();
+    value_error(format!(
+        "{table}.{key}: unknown key; expected one of {}",
+        known.join(", ")
+    ))
+}
 
-    fn apply(&self, table: &str, base: ChannelLimits) -> Result<ChannelLimits> {
-        let mut c = base;
-        for (i, v) in self.values().iter().enumerate() {
-            let Some(v) = *v else { continue };
-            let key = &CHANNEL_KEYS[i];
-            let n = to_int(table, key, v)?;
-            let small = |n: u64| -> Result<u32> {
-                u32::try_from(n)
-                    .map_err(|_| value_error(format!("{table}.{} = {v}: too large", key.file)))
-            };
-            match i {
-                0 => c.max_amplitude_ua = small(n)?,
-                1 => c.max_phase_width_us = small(n)?,
-                2 => c.min_frequency_mhz = small(n)?,
-                3 => c.max_frequency_mhz = small(n)?,
-                4 => c.min_interval_us = small(n)?,
-                5 => c.train_break_us = small(n)?,
-                6 => c.max_train_us = n,
-                7 => c.max_charge_per_phase_nc = small(n)?,
-                8 => c.electrode_area_mm2 = small(n)?,
-                9 => c.max_charge_density_nc_per_cm2 = small(n)?,
-                10 => c.max_amplitude_step_ua = small(n)?,
-                11 => c.max_width_step_us = small(n)?,
-                12 => c.max_interphase_gap_us = small(n)?,
-                _ => c.max_on_time_per_s_us = small(n)?,
-            }
+/// Applies the keys of one `[channels.*]` table to `base`. A table that sets
+/// `train_break_ms` without `ramp_break_ms` sets the ramp break to the same value.
+fn apply_channel(table: &str, t: &Table, base: ChannelLimits) -> Result<ChannelLimits> {
+    let mut c = base;
+    let mut ramp_given = false;
+    for (key, v) in t {
+        if key == "kind" {
+            continue;
         }
-        Ok(c)
+        let Some(f) = CHANNEL_FIELDS.iter().find(|f| f.key == key) else {
+            return Err(unknown_key(table, key, &CHANNEL_FIELDS, &["kind"]));
+        };
+        (f.set)(&mut c, convert(table, f, v)?);
+        ramp_given |= f.name == "ramp_break_us";
+    }
+    if !ramp_given && t.contains_key("train_break_ms") {
+        c.ramp_break_us = c.train_break_us;
+    }
+    Ok(c)
+}
+
+fn kind_of<'a>(table: &str, t: &'a Table) -> Result<Option<&'a str>> {
+    match t.get("kind") {
+        None => Ok(None),
+        Some(Value::String(k)) => Ok(Some(k)),
+        Some(v) => Err(value_error(format!(
+            "{table}.kind = {}: expected 'surface' or 'implanted'",
+            written(v)
+        ))),
     }
 }
 
 /// Words for a core limit error in the file's terms (table, key, unit); `table` names
 /// the channel table the value came from (default: the channel's own).
 fn describe(e: &LimitError, table: Option<&str>) -> String {
-    let (table, keys): (String, &[Key]) = match e.channel {
-        Some(c) => (
-            table.map_or_else(|| format!("channels.{c}"), str::to_string),
-            &CHANNEL_KEYS,
-        ),
-        None => ("device".into(), &DEVICE_KEYS),
-    };
-    match keys.iter().find(|k| k.core == e.field) {
-        Some(k) => format!(
-            "{table}.{} = {} is outside the allowed range [{}, {}]",
-            k.file,
-            e.value as f64 / k.scale,
-            e.min as f64 / k.scale,
-            e.max as f64 / k.scale
-        ),
-        None => e.to_string(),
+    let fallback = || e.to_string();
+    match e.channel {
+        Some(c) => {
+            let table = table.map_or_else(|| format!("channels.{c}"), str::to_string);
+            channel_field(e.field).map_or_else(fallback, |f| {
+                format!(
+                    "{table}.{} = {} is outside the allowed range {}",
+                    f.key,
+                    f.to_file(e.value),
+                    range(f, e.min, e.max)
+                )
+            })
+        }
+        None => device_field(e.field).map_or_else(fallback, |f| {
+            format!(
+                "device.{} = {} is outside the allowed range {}",
+                f.key,
+                f.to_file(e.value),
+                range(f, e.min, e.max)
+            )
+        }),
     }
 }
 
 /// Parses and checks limits from TOML text.
+///
+/// Every key is converted toward its stricter side (see [`convert`]); the whole set is
+/// then checked by [`Limits::check`], which adds the ranges that depend on another key
+/// (a minimum frequency at most the maximum, a ramp break at most the train break).
 pub fn from_toml(text: &str) -> Result<Limits> {
-    let file: LimitsFile = toml::from_str(text).map_err(|e| Error::LimitsSyntax {
-        origin: None,
-        message: e.to_string().trim_end().to_string(),
-    })?;
+    let file: Table = text
+        .parse()
+        .map_err(|e: toml::de::Error| Error::LimitsSyntax {
+            origin: None,
+            message: e.to_string().trim_end().to_string(),
+        })?;
     let mut limits = Limits::default();
-    let d = &file.device;
-    let dev = [
-        d.channel_count,
-        d.watchdog_timeout_ms,
-        d.min_channel_gap_us,
-        d.max_schedule_delay_us,
-    ];
-    for (i, v) in dev.iter().enumerate() {
-        let Some(v) = *v else { continue };
-        let n = to_int("device", &DEVICE_KEYS[i], v)?;
-        let big = || value_error(format!("device.{} = {v}: too large", DEVICE_KEYS[i].file));
-        match i {
-            0 => limits.channel_count = u8::try_from(n).map_err(|_| big())?,
-            1 => limits.watchdog_timeout_us = u32::try_from(n).map_err(|_| big())?,
-            2 => limits.min_channel_gap_us = u32::try_from(n).map_err(|_| big())?,
-            _ => limits.max_schedule_delay_us = u32::try_from(n).map_err(|_| big())?,
+    let mut channels: Option<&Table> = None;
+    for (name, v) in &file {
+        match name.as_str() {
+            "device" => {
+                for (key, v) in sub_table("device", v)? {
+                    let Some(f) = DEVICE_FIELDS.iter().find(|f| f.key == key) else {
+                        return Err(unknown_key("device", key, &DEVICE_FIELDS, &[]));
+                    };
+                    (f.set)(&mut limits, convert("device", f, v)?);
+                }
+            }
+            "channels" => channels = Some(sub_table("channels", v)?),
+            other => {
+                return Err(value_error(format!(
+                    "[{other}]: unknown table; expected [device] or [channels.*]"
+                )))
+            }
         }
     }
     // The device values first, then each table as written, so that an error names the
@@ -357,17 +231,21 @@ pub fn from_toml(text: &str) -> Result<Limits> {
         .map_err(|e| value_error(describe(&e, table)))
     };
     probe(ChannelLimits::SURFACE, None)?;
-    let default = match file.channels.get("default") {
-        Some(c) => {
-            let base = preset(c.kind.as_deref().unwrap_or("surface"), "channels.default")?;
-            let d = c.apply("channels.default", base)?;
+    let empty = Table::new();
+    let channels = channels.unwrap_or(&empty);
+    let default = match channels.get("default") {
+        Some(v) => {
+            let t = sub_table("channels.default", v)?;
+            let kind = kind_of("channels.default", t)?.unwrap_or("surface");
+            let base = preset(kind, "channels.default")?;
+            let d = apply_channel("channels.default", t, base)?;
             probe(d, Some("channels.default"))?;
             d
         }
         None => ChannelLimits::SURFACE,
     };
     limits.channels = [default; MAX_CHANNELS];
-    for (name, c) in &file.channels {
+    for (name, v) in channels {
         if name == "default" {
             continue;
         }
@@ -382,11 +260,12 @@ pub fn from_toml(text: &str) -> Result<Limits> {
                     MAX_CHANNELS - 1
                 ))
             })?;
-        let base = match &c.kind {
+        let t = sub_table(&table, v)?;
+        let base = match kind_of(&table, t)? {
             Some(k) => preset(k, &table)?,
             None => default,
         };
-        let resolved = c.apply(&table, base)?;
+        let resolved = apply_channel(&table, t, base)?;
         probe(resolved, Some(&table))?;
         limits.channels[idx] = resolved;
     }
@@ -396,33 +275,47 @@ pub fn from_toml(text: &str) -> Result<Limits> {
     Ok(limits)
 }
 
+/// A field's value in the file: a whole number for a count, else a float.
+fn file_value<L>(f: &Field<L>, x: u64) -> Value {
+    if f.whole {
+        Value::Integer(i64::try_from(x).unwrap_or(i64::MAX))
+    } else {
+        Value::Float(f.to_file(x))
+    }
+}
+
+fn channel_table(c: &ChannelLimits) -> Table {
+    CHANNEL_FIELDS
+        .iter()
+        .map(|f| (f.key.to_string(), file_value(f, (f.get)(c))))
+        .collect()
+}
+
 /// The limits as TOML: `[device]`, the full `[channels.default]` (channel 0's values)
 /// and a table for every channel that differs from it. `from_toml` reads it back
-/// exactly.
+/// exactly (every core value is a whole number of core units, which the file's unit
+/// represents exactly enough to round back to it).
 pub fn to_toml(limits: &Limits) -> String {
-    let mut channels = BTreeMap::new();
-    let default = ChannelFile::from_limits(&limits.channels[0]);
+    let device: Table = DEVICE_FIELDS
+        .iter()
+        .map(|f| (f.key.to_string(), file_value(f, (f.get)(limits))))
+        .collect();
+    let mut channels = Table::new();
+    let default = channel_table(&limits.channels[0]);
+    channels.insert("default".into(), Value::Table(default.clone()));
     for (i, c) in limits.channels.iter().enumerate().skip(1) {
-        let f = ChannelFile::from_limits(c);
-        if f != default {
-            channels.insert(i.to_string(), f);
+        let t = channel_table(c);
+        if t != default {
+            channels.insert(i.to_string(), Value::Table(t));
         }
     }
-    channels.insert("default".into(), default);
-    let file = LimitsFile {
-        device: DeviceFile {
-            channel_count: Some(f64::from(limits.channel_count)),
-            watchdog_timeout_ms: Some(f64::from(limits.watchdog_timeout_us) / 1000.0),
-            min_channel_gap_us: Some(f64::from(limits.min_channel_gap_us)),
-            max_schedule_delay_us: Some(f64::from(limits.max_schedule_delay_us)),
-        },
-        channels,
-    };
-    let body = toml::to_string_pretty(&file).unwrap_or_default();
+    let mut file = Table::new();
+    file.insert("device".into(), Value::Table(device));
+    file.insert("channels".into(), Value::Table(channels));
     format!(
         "# myostim stimulation limits (see docs/SAFETY.md). Units are in the key names.\n\
          # Every key is optional; configuration can only lower the code's ceilings\n\
-         # (420 µs per phase, 130 mA).\n\n{body}"
+         # (420 µs per phase, 130 mA).\n\n{file}"
     )
 }
 
@@ -451,27 +344,18 @@ pub fn preset_limits(kind: &str) -> Result<Limits> {
 /// One channel's limits as (file key, value in the key's unit), in file order:
 /// `max_amplitude_mA`, `max_phase_width_us`, … (the `[channels.*]` keys).
 pub fn channel_values(c: &ChannelLimits) -> Vec<(&'static str, f64)> {
-    let f = ChannelFile::from_limits(c);
-    CHANNEL_KEYS
+    CHANNEL_FIELDS
         .iter()
-        .zip(f.values())
-        .map(|(k, v)| (k.file, v.unwrap_or(f64::NAN)))
+        .map(|f| (f.key, f.to_file((f.get)(c))))
         .collect()
 }
 
 /// The device-wide limits as (file key, value in the key's unit): `channel_count`,
 /// `watchdog_timeout_ms`, `min_channel_gap_us`, `max_schedule_delay_us`.
 pub fn device_values(l: &Limits) -> Vec<(&'static str, f64)> {
-    let values = [
-        f64::from(l.channel_count),
-        f64::from(l.watchdog_timeout_us),
-        f64::from(l.min_channel_gap_us),
-        f64::from(l.max_schedule_delay_us),
-    ];
-    DEVICE_KEYS
+    DEVICE_FIELDS
         .iter()
-        .zip(values)
-        .map(|(k, v)| (k.file, v / k.scale))
+        .map(|f| (f.key, f.to_file((f.get)(l))))
         .collect()
 }
 
@@ -526,7 +410,7 @@ mod tests {
         let e = preset_limits("magic").unwrap_err().to_string();
         assert!(e.contains("'magic'") && e.contains("'implanted'"), "{e}");
         let v = channel_values(&ChannelLimits::SURFACE);
-        assert_eq!(v.len(), CHANNEL_KEYS.len());
+        assert_eq!(v.len(), CHANNEL_FIELDS.len());
         assert_eq!(v[0], ("max_amplitude_mA", 100.0));
         assert!(v.contains(&("max_charge_per_phase_uC", 42.0)));
         assert!(v.contains(&("electrode_area_cm2", 25.0)));
@@ -592,5 +476,100 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("magic"), "{e}");
+    }
+
+    fn one(key: &str, value: &str) -> Result<Limits> {
+        from_toml(&format!("[channels.default]\n{key} = {value}\n"))
+    }
+
+    #[test]
+    fn values_convert_toward_the_stricter_side() {
+        // Maxima round down, minima and the train break up: never looser than written.
+        let c = |key, value| one(key, value).unwrap().channels[3];
+        assert_eq!(c("max_phase_width_us", "419.5").max_phase_width_us, 419);
+        assert_eq!(c("max_width_step_us", "323.8").max_width_step_us, 323);
+        assert_eq!(c("min_interval_us", "6383.1").min_interval_us, 6384);
+        assert_eq!(c("max_amplitude_mA", "99.9999").max_amplitude_ua, 99_999);
+        assert_eq!(c("min_frequency_Hz", "1.0001").min_frequency_mhz, 1_001);
+        assert_eq!(c("train_break_ms", "1.0001").train_break_us, 1_001);
+        assert_eq!(c("ramp_break_ms", "999.9999").ramp_break_us, 999_999);
+        // Decimal inputs that binary floats cannot hold exactly do not move.
+        assert_eq!(c("electrode_area_cm2", "0.07").electrode_area_mm2, 7);
+        assert_eq!(c("max_amplitude_mA", "0.1").max_amplitude_ua, 100);
+        // The area rounds down (a smaller area is a higher density): 0.015 cm² is 1 mm²,
+        // so 30 µC/cm² allows 0.3 µC per phase, not the 0.6 µC of 2 mm².
+        let l = from_toml(
+            "[channels.default]\nkind = \"implanted\"\nelectrode_area_cm2 = 0.015\n\
+             max_charge_density_uC_per_cm2 = 30\n",
+        )
+        .unwrap();
+        assert_eq!(l.channels[0].electrode_area_mm2, 1);
+        assert_eq!(l.channels[0].max_charge_pc(), 300_000);
+        let d = from_toml("[device]\nwatchdog_timeout_ms = 1.0005\nmin_channel_gap_us = 0.2\n")
+            .unwrap();
+        assert_eq!(d.watchdog_timeout_us, 1_000);
+        assert_eq!(d.min_channel_gap_us, 1);
+    }
+
+    #[test]
+    fn unrepresentable_values_and_fractional_counts_are_refused_as_written() {
+        for (value, quoted) in [("0.005", "0.005"), ("0.0005", "0.0005")] {
+            let e = one("electrode_area_cm2", value).unwrap_err().to_string();
+            assert!(
+                e.contains(&format!("electrode_area_cm2 = {quoted} is outside"))
+                    && e.contains("[0.01, 10000] cm²"),
+                "{e}"
+            );
+        }
+        let e = from_toml("[device]\nchannel_count = 1.5\n")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("channel_count = 1.5: must be a whole number"),
+            "{e}"
+        );
+        assert_eq!(
+            from_toml("[device]\nchannel_count = 2.0\n")
+                .unwrap()
+                .channel_count,
+            2
+        );
+        // A maximum just above the ceiling rounds down onto it (stricter than written);
+        // one a whole unit above is refused.
+        assert_eq!(
+            one("max_phase_width_us", "420.5").unwrap().channels[0].max_phase_width_us,
+            420
+        );
+        let e = one("max_phase_width_us", "421").unwrap_err().to_string();
+        assert!(
+            e.contains("= 421 is outside") && e.contains("[0, 420] µs"),
+            "{e}"
+        );
+        let e = one("max_amplitude_mA", "-1").unwrap_err().to_string();
+        assert!(e.contains("max_amplitude_mA = -1 is outside"), "{e}");
+        let e = one("max_amplitude_mA", "\"10\"").unwrap_err().to_string();
+        assert!(e.contains("expected a number"), "{e}");
+        let e = one("max_train", "3").unwrap_err().to_string();
+        assert!(e.contains("channels.default.max_train: unknown key"), "{e}");
+        assert!(e.contains("max_train_s"), "{e}");
+    }
+
+    #[test]
+    fn the_ramp_break_follows_the_train_break_unless_given_and_stays_within_it() {
+        let l = one("train_break_ms", "500").unwrap();
+        assert_eq!(l.channels[0].ramp_break_us, 500_000);
+        let l =
+            from_toml("[channels.default]\ntrain_break_ms = 3000\nramp_break_ms = 200\n").unwrap();
+        assert_eq!(
+            (l.channels[0].train_break_us, l.channels[0].ramp_break_us),
+            (3_000_000, 200_000)
+        );
+        let e = one("ramp_break_ms", "1500").unwrap_err().to_string();
+        assert!(
+            e.contains("channels.default.ramp_break_ms = 1500 is outside")
+                && e.contains("[1, 1000] ms"),
+            "{e}"
+        );
+        assert_eq!(from_toml(&to_toml(&l)).unwrap(), l);
     }
 }

@@ -151,6 +151,21 @@ impl Checker {
         Ok(())
     }
 
+    /// Follows an event's effect on the state (a fault, a charge clamp) without
+    /// checking it: for a checker of one of the sets that the supervisor's limits were
+    /// tightened from, whose watchdog may be slower than the supervisor's.
+    pub fn follow_event(&mut self, e: &Event) {
+        match e.reason {
+            Reason::NonFinite | Reason::Negative => {
+                if let Some(c) = e.channel.filter(|&c| usize::from(c) < MAX_CHANNELS) {
+                    self.chans[usize::from(c)].faulted = true;
+                }
+            }
+            Reason::ChargeClamped => self.charge_clamped = e.channel.map(|c| (e.t_us, c)),
+            _ => {}
+        }
+    }
+
     /// Every invariant of one emitted pulse.
     pub fn pulse(&mut self, p: &BiphasicPulse) -> Result<(), TestCaseError> {
         let t = p.t_us;
@@ -241,29 +256,32 @@ impl Checker {
             );
         }
         // Trains: a pause longer than train_break ends one; none lasts max_train_us.
-        let same_train = s
-            .last
-            .is_some_and(|(lt, _, _)| t - lt <= u64::from(lim.train_break_us));
+        let pause = s.last.map(|(lt, _, _)| t - lt);
+        let same_train = pause.is_some_and(|p| p <= u64::from(lim.train_break_us));
         let train_start = if same_train { s.train_start } else { t };
         check!(
             t - train_start < lim.max_train_us,
             "channel {ch}: train from {train_start} still going at {t} (max {} us)",
             lim.max_train_us
         );
-        // Rate of change per pulse: from zero at a train's start and after a re-arm.
+        // Rate of change per pulse: from zero at a train's start and after a re-arm;
+        // after a pause longer than ramp_break, increases from zero while decreases
+        // still count from the previous pulse of the train.
         let (pa, pw) = match s.last {
             Some((_, la, lw)) if same_train && !s.ramp_reset => (la, lw),
             _ => (0, 0),
         };
+        let ramp_restart = pause.is_some_and(|p| p > u64::from(lim.ramp_break_us));
+        let (ua, uw) = if ramp_restart { (0, 0) } else { (pa, pw) };
         check!(
-            a.abs_diff(pa) <= lim.max_amplitude_step_ua,
-            "channel {ch} at {t}: amplitude {pa} -> {a} uA, step limit {}",
+            a <= ua + lim.max_amplitude_step_ua && a + lim.max_amplitude_step_ua >= pa,
+            "channel {ch} at {t}: amplitude {pa} -> {a} uA (up from {ua}), step limit {}",
             lim.max_amplitude_step_ua
         );
         let charge_clamped = self.charge_clamped == Some((t, ch));
         check!(
-            w <= pw + lim.max_width_step_us,
-            "channel {ch} at {t}: width {pw} -> {w} us, step limit {}",
+            w <= uw + lim.max_width_step_us,
+            "channel {ch} at {t}: width {pw} -> {w} us (up from {uw}), step limit {}",
             lim.max_width_step_us
         );
         check!(

@@ -1,151 +1,104 @@
 //! Events: every clamp, refusal and trip, with its reason and values.
 
-/// Why an event happened. The discriminant indexes the counters.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-#[repr(u8)]
-pub enum Reason {
-    /// Amplitude clamped to the channel maximum (values in mA).
-    AmplitudeClamped = 0,
-    /// Width clamped to the channel maximum (µs).
-    WidthClamped,
-    /// Interphase gap clamped to the maximum (µs).
-    GapClamped,
-    /// Amplitude change limited to the per-pulse step (mA).
-    AmplitudeRateLimited,
-    /// Width change limited to the per-pulse step (µs).
-    WidthRateLimited,
-    /// Width shortened to respect the charge or charge-density limit (µs; limit in nC).
-    ChargeClamped,
-    /// Refused: a width, amplitude or gap was NaN or ±∞; the channel is faulted.
-    NonFinite,
-    /// Refused: a width, amplitude or gap was negative; the channel is faulted.
-    Negative,
-    /// Refused: a monophasic pulse was asked for.
-    Monophasic,
-    /// Refused: no such channel, or not in use.
-    UnknownChannel,
-    /// Refused: the channel is faulted until re-armed.
-    ChannelFaulted,
-    /// Refused: earlier than the previous command.
-    OutOfOrder,
-    /// Refused: closer than the minimum interval to the channel's previous pulse (µs).
-    TooSoon,
-    /// Refused: the train has lasted its maximum (µs).
-    TrainTooLong,
-    /// Refused: the on-time in the last second would exceed its maximum (µs).
-    DutyExceeded,
-    /// Refused: would overlap another channel's pulse on the output stage (µs).
-    Overlap,
-    /// Dropped by the scheduler: keeping channels apart would delay it too much (µs).
-    ScheduleDelayExceeded,
-    /// Refused: the emergency stop is latched.
-    EmergencyStopActive,
-    /// Refused: the watchdog has tripped.
-    WatchdogTripped,
-    /// The watchdog timed out: all outputs stop (values in µs since the last feed).
-    WatchdogTrip,
-    /// The emergency stop was pressed: all outputs stop.
-    EmergencyStop,
-    /// The emergency stop was reset.
-    EmergencyStopReset,
-    /// Re-armed after a watchdog trip or channel faults.
-    Rearmed,
-    /// A re-arm was refused because the emergency stop is latched.
-    RearmRefused,
+/// Defines [`Reason`] and its lists from one table: each row is a variant's doc, name,
+/// stable snake_case name, the unit of its values, and whether it is a clamp (the pulse
+/// went out, changed) rather than a refusal or a trip.
+macro_rules! reasons {
+    ($($(#[doc = $doc:literal])* $variant:ident, $name:literal, $unit:literal, $clamp:literal;)*) => {
+        /// Why an event happened. The discriminant indexes the counters.
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+        #[repr(u8)]
+        pub enum Reason {
+            $($(#[doc = $doc])* $variant,)*
+        }
+
+        impl Reason {
+            /// How many reasons there are.
+            pub const COUNT: usize = [$(Reason::$variant),*].len();
+
+            /// Every reason, in discriminant order.
+            pub const ALL: [Reason; Reason::COUNT] = [$(Reason::$variant),*];
+
+            /// A stable snake_case name (CSV, MCAP, logs).
+            pub fn name(self) -> &'static str {
+                match self {
+                    $(Reason::$variant => $name,)*
+                }
+            }
+
+            /// The unit of the event's `requested`, `applied` and `limit` values ("" if
+            /// none).
+            pub fn unit(self) -> &'static str {
+                match self {
+                    $(Reason::$variant => $unit,)*
+                }
+            }
+
+            /// True for a clamp (the pulse went out, changed); false for a refusal or a
+            /// trip.
+            pub fn is_clamp(self) -> bool {
+                match self {
+                    $(Reason::$variant => $clamp,)*
+                }
+            }
+        }
+    };
 }
 
-impl Reason {
-    /// How many reasons there are.
-    pub const COUNT: usize = 24;
-
-    /// Every reason, in discriminant order.
-    pub const ALL: [Reason; Reason::COUNT] = [
-        Reason::AmplitudeClamped,
-        Reason::WidthClamped,
-        Reason::GapClamped,
-        Reason::AmplitudeRateLimited,
-        Reason::WidthRateLimited,
-        Reason::ChargeClamped,
-        Reason::NonFinite,
-        Reason::Negative,
-        Reason::Monophasic,
-        Reason::UnknownChannel,
-        Reason::ChannelFaulted,
-        Reason::OutOfOrder,
-        Reason::TooSoon,
-        Reason::TrainTooLong,
-        Reason::DutyExceeded,
-        Reason::Overlap,
-        Reason::ScheduleDelayExceeded,
-        Reason::EmergencyStopActive,
-        Reason::WatchdogTripped,
-        Reason::WatchdogTrip,
-        Reason::EmergencyStop,
-        Reason::EmergencyStopReset,
-        Reason::Rearmed,
-        Reason::RearmRefused,
-    ];
-
-    /// A stable snake_case name (CSV, MCAP, logs).
-    pub fn name(self) -> &'static str {
-        match self {
-            Reason::AmplitudeClamped => "amplitude_clamped",
-            Reason::WidthClamped => "width_clamped",
-            Reason::GapClamped => "gap_clamped",
-            Reason::AmplitudeRateLimited => "amplitude_rate_limited",
-            Reason::WidthRateLimited => "width_rate_limited",
-            Reason::ChargeClamped => "charge_clamped",
-            Reason::NonFinite => "non_finite",
-            Reason::Negative => "negative",
-            Reason::Monophasic => "monophasic",
-            Reason::UnknownChannel => "unknown_channel",
-            Reason::ChannelFaulted => "channel_faulted",
-            Reason::OutOfOrder => "out_of_order",
-            Reason::TooSoon => "too_soon",
-            Reason::TrainTooLong => "train_too_long",
-            Reason::DutyExceeded => "duty_exceeded",
-            Reason::Overlap => "overlap",
-            Reason::ScheduleDelayExceeded => "schedule_delay_exceeded",
-            Reason::EmergencyStopActive => "emergency_stop_active",
-            Reason::WatchdogTripped => "watchdog_tripped",
-            Reason::WatchdogTrip => "watchdog_trip",
-            Reason::EmergencyStop => "emergency_stop",
-            Reason::EmergencyStopReset => "emergency_stop_reset",
-            Reason::Rearmed => "rearmed",
-            Reason::RearmRefused => "rearm_refused",
-        }
-    }
-
-    /// The unit of the event's `requested`, `applied` and `limit` values ("" if none).
-    pub fn unit(self) -> &'static str {
-        match self {
-            Reason::AmplitudeClamped | Reason::AmplitudeRateLimited => "mA",
-            Reason::WidthClamped
-            | Reason::WidthRateLimited
-            | Reason::ChargeClamped
-            | Reason::GapClamped
-            | Reason::TooSoon
-            | Reason::TrainTooLong
-            | Reason::DutyExceeded
-            | Reason::Overlap
-            | Reason::ScheduleDelayExceeded
-            | Reason::WatchdogTrip => "us",
-            _ => "",
-        }
-    }
-
-    /// True for a clamp (the pulse went out, changed); false for a refusal or a trip.
-    pub fn is_clamp(self) -> bool {
-        matches!(
-            self,
-            Reason::AmplitudeClamped
-                | Reason::WidthClamped
-                | Reason::GapClamped
-                | Reason::AmplitudeRateLimited
-                | Reason::WidthRateLimited
-                | Reason::ChargeClamped
-        )
-    }
+reasons! {
+    /// Amplitude clamped to the channel maximum (values in mA).
+    AmplitudeClamped, "amplitude_clamped", "mA", true;
+    /// Width clamped to the channel maximum (µs).
+    WidthClamped, "width_clamped", "us", true;
+    /// Interphase gap clamped to the maximum (µs).
+    GapClamped, "gap_clamped", "us", true;
+    /// Amplitude change limited to the per-pulse step (mA).
+    AmplitudeRateLimited, "amplitude_rate_limited", "mA", true;
+    /// Width change limited to the per-pulse step (µs).
+    WidthRateLimited, "width_rate_limited", "us", true;
+    /// Width shortened to respect the charge or charge-density limit (µs; limit in nC).
+    ChargeClamped, "charge_clamped", "us", true;
+    /// Refused: a width, amplitude or gap was NaN or ±∞; the channel is faulted.
+    NonFinite, "non_finite", "", false;
+    /// Refused: a width, amplitude or gap was negative; the channel is faulted.
+    Negative, "negative", "", false;
+    /// Refused: a monophasic pulse was asked for.
+    Monophasic, "monophasic", "", false;
+    /// Refused: no such channel, or not in use.
+    UnknownChannel, "unknown_channel", "", false;
+    /// Refused: the channel is faulted until re-armed.
+    ChannelFaulted, "channel_faulted", "", false;
+    /// Refused: earlier than the previous command.
+    OutOfOrder, "out_of_order", "", false;
+    /// Refused: closer than the minimum interval to the channel's previous pulse (µs).
+    TooSoon, "too_soon", "us", false;
+    /// Refused: the train has lasted its maximum (µs).
+    TrainTooLong, "train_too_long", "us", false;
+    /// Refused: the on-time in the last second would exceed its maximum (µs).
+    DutyExceeded, "duty_exceeded", "us", false;
+    /// Refused: would overlap another channel's pulse on the output stage (µs).
+    Overlap, "overlap", "us", false;
+    /// Dropped by the scheduler: keeping channels apart would delay it too much (µs).
+    ScheduleDelayExceeded, "schedule_delay_exceeded", "us", false;
+    /// Refused: the emergency stop is latched.
+    EmergencyStopActive, "emergency_stop_active", "", false;
+    /// Refused: the watchdog has tripped.
+    WatchdogTripped, "watchdog_tripped", "", false;
+    /// The watchdog timed out: all outputs stop (values in µs since the last feed).
+    WatchdogTrip, "watchdog_trip", "us", false;
+    /// The emergency stop was pressed: all outputs stop.
+    EmergencyStop, "emergency_stop", "", false;
+    /// The emergency stop was reset.
+    EmergencyStopReset, "emergency_stop_reset", "", false;
+    /// Re-armed after a watchdog trip or channel faults.
+    Rearmed, "rearmed", "", false;
+    /// A re-arm was refused because the emergency stop is latched.
+    RearmRefused, "rearm_refused", "", false;
+    /// Refused: a pause longer than the ramp break but within the train (limits
+    /// tightened from two sets) restarts the ramp from zero, and no amplitude or width
+    /// is within the step both of zero and of the previous pulse (µs: the pause, the
+    /// ramp break).
+    RampConflict, "ramp_conflict", "us", false;
 }
 
 /// One clamp, refusal or trip.

@@ -1,5 +1,6 @@
 //! Limits: the device-wide and per-channel settings, their check and their tightening.
 
+use super::fields::{channel_max, CHANNEL_FIELDS, DEVICE_FIELDS};
 use crate::units::{DEVICE_MAX_CURRENT_MA, PULSE_WIDTH_CEILING_US};
 
 /// How many output channels the device has (and a pattern may use).
@@ -23,8 +24,14 @@ pub struct ChannelLimits {
     pub max_frequency_mhz: u32,
     /// Shortest time between two pulses of the channel (µs); 5000 allows doublets.
     pub min_interval_us: u32,
-    /// A pause longer than this ends a train (µs).
+    /// A pause longer than this ends a train (µs): the train's length, limited by
+    /// `max_train_us`, counts again from the next pulse.
     pub train_break_us: u32,
+    /// A pause longer than this restarts the ramp (µs): the next pulse counts its steps
+    /// up from zero. At most `train_break_us` (equal in the presets); a shorter ramp
+    /// break comes from tightening two sets, which keeps the longer train break and the
+    /// shorter ramp break.
+    pub ramp_break_us: u32,
     /// Longest continuous train (µs).
     pub max_train_us: u64,
     /// Largest charge per phase (nC).
@@ -55,6 +62,7 @@ impl ChannelLimits {
         max_frequency_mhz: 100_000,
         min_interval_us: 5_000,
         train_break_us: 1_000_000,
+        ramp_break_us: 1_000_000,
         max_train_us: 60_000_000,
         max_charge_per_phase_nc: 42_000,
         electrode_area_mm2: 2_500,
@@ -74,6 +82,7 @@ impl ChannelLimits {
         max_frequency_mhz: 50_000,
         min_interval_us: 5_000,
         train_break_us: 1_000_000,
+        ramp_break_us: 1_000_000,
         max_train_us: 60_000_000,
         max_charge_per_phase_nc: 4_000,
         electrode_area_mm2: 20,
@@ -84,29 +93,21 @@ impl ChannelLimits {
         max_on_time_per_s_us: 50_000,
     };
 
-    /// The stricter of each value of `self` and `other`.
+    /// The stricter of each value of `self` and `other`, by the field table's
+    /// [`Stricter`](super::fields::Stricter) rule: the lower of each maximum, timeout,
+    /// electrode area and ramp break, the higher of each minimum and the train break.
+    ///
+    /// The train break tightens upward: a longer break ends fewer trains, so the train
+    /// length that `max_train_us` limits runs on; the shorter break of the other set
+    /// survives as the ramp break, so a pause that restarts one set's ramp restarts the
+    /// combined ramp too. The result satisfies `ramp_break_us ≤ train_break_us` when
+    /// both inputs do.
     pub fn tighten(&self, other: &ChannelLimits) -> ChannelLimits {
-        ChannelLimits {
-            max_amplitude_ua: self.max_amplitude_ua.min(other.max_amplitude_ua),
-            max_phase_width_us: self.max_phase_width_us.min(other.max_phase_width_us),
-            min_frequency_mhz: self.min_frequency_mhz.max(other.min_frequency_mhz),
-            max_frequency_mhz: self.max_frequency_mhz.min(other.max_frequency_mhz),
-            min_interval_us: self.min_interval_us.max(other.min_interval_us),
-            train_break_us: self.train_break_us.min(other.train_break_us),
-            max_train_us: self.max_train_us.min(other.max_train_us),
-            max_charge_per_phase_nc: self
-                .max_charge_per_phase_nc
-                .min(other.max_charge_per_phase_nc),
-            // A smaller area means a higher density for the same charge: stricter.
-            electrode_area_mm2: self.electrode_area_mm2.min(other.electrode_area_mm2),
-            max_charge_density_nc_per_cm2: self
-                .max_charge_density_nc_per_cm2
-                .min(other.max_charge_density_nc_per_cm2),
-            max_amplitude_step_ua: self.max_amplitude_step_ua.min(other.max_amplitude_step_ua),
-            max_width_step_us: self.max_width_step_us.min(other.max_width_step_us),
-            max_interphase_gap_us: self.max_interphase_gap_us.min(other.max_interphase_gap_us),
-            max_on_time_per_s_us: self.max_on_time_per_s_us.min(other.max_on_time_per_s_us),
+        let mut out = *self;
+        for f in &CHANNEL_FIELDS {
+            (f.set)(&mut out, f.stricter.pick((f.get)(self), (f.get)(other)));
         }
+        out
     }
 
     /// The largest charge per phase the channel allows (pC), from both the charge and
@@ -184,156 +185,53 @@ impl core::fmt::Display for LimitError {
 }
 
 impl Limits {
-    /// Checks every value against the code's ceilings and sane bounds.
+    /// Checks every value against its range in the field table
+    /// ([`DEVICE_FIELDS`], [`CHANNEL_FIELDS`]): the code's ceilings and sane bounds,
+    /// with a minimum frequency at most the maximum and a ramp break at most the train
+    /// break. The first value out of range is the error.
     pub fn check(&self) -> Result<(), LimitError> {
-        let dev = |field, value: u64, min: u64, max: u64| {
-            if value < min || value > max {
-                Err(LimitError {
+        for f in &DEVICE_FIELDS {
+            let value = (f.get)(self);
+            if value < f.min || value > f.max {
+                return Err(LimitError {
                     channel: None,
-                    field,
+                    field: f.name,
                     value,
-                    min,
-                    max,
-                })
-            } else {
-                Ok(())
+                    min: f.min,
+                    max: f.max,
+                });
             }
-        };
-        dev(
-            "channel_count",
-            u64::from(self.channel_count),
-            1,
-            MAX_CHANNELS as u64,
-        )?;
-        dev(
-            "watchdog_timeout_us",
-            u64::from(self.watchdog_timeout_us),
-            1_000,
-            10_000_000,
-        )?;
-        dev(
-            "min_channel_gap_us",
-            u64::from(self.min_channel_gap_us),
-            0,
-            10_000,
-        )?;
-        dev(
-            "max_schedule_delay_us",
-            u64::from(self.max_schedule_delay_us),
-            0,
-            20_000,
-        )?;
+        }
         for (i, c) in self.channels.iter().enumerate() {
-            let ch = Some(i as u8);
-            let chk = |field, value: u64, min: u64, max: u64| {
-                if value < min || value > max {
-                    Err(LimitError {
-                        channel: ch,
-                        field,
+            for f in &CHANNEL_FIELDS {
+                let value = (f.get)(c);
+                let max = channel_max(f, c);
+                if value < f.min || value > max {
+                    return Err(LimitError {
+                        channel: Some(i as u8),
+                        field: f.name,
                         value,
-                        min,
+                        min: f.min,
                         max,
-                    })
-                } else {
-                    Ok(())
+                    });
                 }
-            };
-            chk(
-                "max_amplitude_ua",
-                u64::from(c.max_amplitude_ua),
-                0,
-                u64::from(CURRENT_CEILING_UA),
-            )?;
-            chk(
-                "max_phase_width_us",
-                u64::from(c.max_phase_width_us),
-                0,
-                u64::from(WIDTH_CEILING_US),
-            )?;
-            chk(
-                "max_frequency_mhz",
-                u64::from(c.max_frequency_mhz),
-                1,
-                200_000,
-            )?;
-            chk(
-                "min_frequency_mhz",
-                u64::from(c.min_frequency_mhz),
-                1,
-                u64::from(c.max_frequency_mhz),
-            )?;
-            chk(
-                "min_interval_us",
-                u64::from(c.min_interval_us),
-                1_000,
-                1_000_000,
-            )?;
-            chk(
-                "train_break_us",
-                u64::from(c.train_break_us),
-                1_000,
-                60_000_000,
-            )?;
-            chk("max_train_us", c.max_train_us, 1_000, 3_600_000_000)?;
-            chk(
-                "max_charge_per_phase_nc",
-                u64::from(c.max_charge_per_phase_nc),
-                0,
-                100_000,
-            )?;
-            chk(
-                "electrode_area_mm2",
-                u64::from(c.electrode_area_mm2),
-                1,
-                1_000_000,
-            )?;
-            chk(
-                "max_charge_density_nc_per_cm2",
-                u64::from(c.max_charge_density_nc_per_cm2),
-                0,
-                1_000_000,
-            )?;
-            chk(
-                "max_amplitude_step_ua",
-                u64::from(c.max_amplitude_step_ua),
-                1,
-                u64::from(CURRENT_CEILING_UA),
-            )?;
-            chk(
-                "max_width_step_us",
-                u64::from(c.max_width_step_us),
-                1,
-                u64::from(WIDTH_CEILING_US),
-            )?;
-            chk(
-                "max_interphase_gap_us",
-                u64::from(c.max_interphase_gap_us),
-                0,
-                1_000,
-            )?;
-            chk(
-                "max_on_time_per_s_us",
-                u64::from(c.max_on_time_per_s_us),
-                0,
-                1_000_000,
-            )?;
+            }
         }
         Ok(())
     }
 
-    /// The stricter of each value of `self` and `other`.
+    /// The stricter of each value of `self` and `other` (see
+    /// [`ChannelLimits::tighten`]; device-wide: the fewer channels, the shorter
+    /// watchdog timeout and scheduling delay, the larger gap between channels).
     pub fn tighten(&self, other: &Limits) -> Limits {
-        let mut channels = self.channels;
-        for (c, o) in channels.iter_mut().zip(other.channels.iter()) {
+        let mut out = *self;
+        for f in &DEVICE_FIELDS {
+            (f.set)(&mut out, f.stricter.pick((f.get)(self), (f.get)(other)));
+        }
+        for (c, o) in out.channels.iter_mut().zip(other.channels.iter()) {
             *c = c.tighten(o);
         }
-        Limits {
-            channel_count: self.channel_count.min(other.channel_count),
-            channels,
-            watchdog_timeout_us: self.watchdog_timeout_us.min(other.watchdog_timeout_us),
-            min_channel_gap_us: self.min_channel_gap_us.max(other.min_channel_gap_us),
-            max_schedule_delay_us: self.max_schedule_delay_us.min(other.max_schedule_delay_us),
-        }
+        out
     }
 
     /// The limits of channel `c`, if it is in use.

@@ -49,6 +49,7 @@
 mod check;
 mod duty;
 mod events;
+pub mod fields;
 mod limits;
 mod scheduler;
 mod supervisor;

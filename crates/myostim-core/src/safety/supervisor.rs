@@ -518,15 +518,24 @@ impl Supervisor {
                 return None;
             }
         }
-        // Trains: a long pause starts a new one, which ramps up from zero.
-        let new_train = last_pulse_us
-            .is_none_or(|last| t_us.saturating_sub(last) > u64::from(lim.train_break_us));
+        // Trains: a pause longer than the train break starts a new one, which ramps up
+        // from zero. A pause longer than the ramp break (shorter only in tightened
+        // limits) restarts the ramp within the train: increases then count from zero,
+        // decreases still from the previous pulse.
+        let pause = last_pulse_us.map(|last| t_us.saturating_sub(last));
+        let new_train = pause.is_none_or(|p| p > u64::from(lim.train_break_us));
         let (train_start, prev_amp, prev_width) = if new_train {
             (t_us, 0, 0)
         } else if ramp_from_zero {
             (train_start_us, 0, 0)
         } else {
             (train_start_us, last_amplitude_ua, last_width_us)
+        };
+        let ramp_restart = pause.is_some_and(|p| p > u64::from(lim.ramp_break_us));
+        let (up_amp, up_width) = if ramp_restart {
+            (0, 0)
+        } else {
+            (prev_amp, prev_width)
         };
         let train_len = t_us.saturating_sub(train_start);
         if train_len >= lim.max_train_us {
@@ -560,17 +569,20 @@ impl Supervisor {
             self.record(sink, ev(t_us, chan, Reason::GapClamped, r, l, l));
             gap = lim.max_interphase_gap_us;
         }
-        // Rate of change per pulse.
-        let step = |prev: u32, want: u32, max_step: u32| -> u32 {
-            if want > prev.saturating_add(max_step) {
-                prev.saturating_add(max_step)
-            } else if want.saturating_add(max_step) < prev {
-                prev - max_step
-            } else {
-                want
-            }
+        // Rate of change per pulse: within the step above `up` and below `down`, or
+        // no value at all.
+        let step = |up: u32, down: u32, want: u32, max_step: u32| -> Option<u32> {
+            let (lo, hi) = (down.saturating_sub(max_step), up.saturating_add(max_step));
+            (lo <= hi).then(|| want.clamp(lo, hi))
         };
-        let a2 = step(prev_amp, amp, lim.max_amplitude_step_ua);
+        let (Some(a2), Some(w2)) = (
+            step(up_amp, prev_amp, amp, lim.max_amplitude_step_ua),
+            step(up_width, prev_width, width, lim.max_width_step_us),
+        ) else {
+            let (p, l) = (Raw::Unsigned(pause.unwrap_or(0)), uint(lim.ramp_break_us));
+            self.record(sink, ev(t_us, chan, Reason::RampConflict, p, Raw::ZERO, l));
+            return None;
+        };
         if a2 != amp {
             let l = ua(lim.max_amplitude_step_ua);
             self.record(
@@ -579,7 +591,6 @@ impl Supervisor {
             );
             amp = a2;
         }
-        let w2 = step(prev_width, width, lim.max_width_step_us);
         if w2 != width {
             let l = uint(lim.max_width_step_us);
             self.record(

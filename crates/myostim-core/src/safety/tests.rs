@@ -345,3 +345,90 @@ fn limits_cannot_exceed_the_ceilings() {
         (50_000, 300)
     );
 }
+
+#[test]
+fn tightening_keeps_the_stricter_side_of_every_field() {
+    let a = ChannelLimits::SURFACE;
+    let mut b = ChannelLimits::SURFACE;
+    b.train_break_us = 1_000;
+    b.ramp_break_us = 1_000;
+    b.max_amplitude_ua = 50_000;
+    b.min_interval_us = 8_000;
+    b.electrode_area_mm2 = 100;
+    let t = a.tighten(&b);
+    // The longer train break (fewer trains end, so the train length runs on) and the
+    // shorter ramp break (a pause that restarts one set's ramp restarts this one's).
+    assert_eq!((t.train_break_us, t.ramp_break_us), (1_000_000, 1_000));
+    assert_eq!(t.max_amplitude_ua, 50_000);
+    assert_eq!(t.min_interval_us, 8_000);
+    assert_eq!(t.electrode_area_mm2, 100);
+    assert_eq!(t, b.tighten(&a));
+    let mut l = Limits::default();
+    l.channels[2] = b;
+    l.channel_count = 3;
+    l.min_channel_gap_us = 500;
+    let lt = Limits::default().tighten(&l);
+    assert_eq!(lt.channel_count, 3);
+    assert_eq!(lt.min_channel_gap_us, 500);
+    assert_eq!(lt.channels[2], t);
+    assert!(lt.check().is_ok());
+}
+
+#[test]
+fn a_pause_past_the_ramp_break_ramps_up_again_within_the_train() {
+    let mut limits = Limits::default();
+    let c = &mut limits.channels[0];
+    c.train_break_us = 2_000_000;
+    c.ramp_break_us = 100_000;
+    c.max_train_us = 1_000_000;
+    c.max_amplitude_step_ua = 30_000;
+    let mut s = Supervisor::new(limits, 0).unwrap();
+    let mut ev = Vec::new();
+    let mut amp = |s: &mut Supervisor, t: u64, ma: f32| {
+        s.feed(t);
+        s.submit(&cmd(0, 200.0, ma), t, &mut |e: &Event| ev.push(*e))
+            .map_or(0, |p| p.first.amplitude_ua)
+    };
+    assert_eq!(amp(&mut s, 0, 25.0), 25_000);
+    assert_eq!(amp(&mut s, 50_000, 25.0), 25_000);
+    // 150 ms pause (> ramp break): increases count from zero again.
+    assert_eq!(amp(&mut s, 200_000, 40.0), 30_000);
+    assert_eq!(amp(&mut s, 250_000, 50.0), 50_000);
+    // From 50 mA, a pause past the ramp break allows at most 30 mA up from zero and
+    // at least 20 mA down from 50: 25 mA goes out as asked.
+    assert_eq!(amp(&mut s, 400_000, 25.0), 25_000);
+    assert_eq!(amp(&mut s, 450_000, 60.0), 55_000);
+    // Decreases still count from the previous pulse: from 55 mA at least 25 mA.
+    assert_eq!(amp(&mut s, 600_000, 20.0), 25_000);
+    assert_eq!(amp(&mut s, 650_000, 70.0), 55_000);
+    assert_eq!(amp(&mut s, 700_000, 70.0), 70_000);
+    // From 70 mA no value is within 30 mA of both zero and 70 mA: refused.
+    assert_eq!(amp(&mut s, 850_000, 20.0), 0);
+    assert_eq!(s.count(Some(0), Reason::RampConflict), 1);
+    // The train did not end (pauses < 2 s): it is refused once it has lasted 1 s.
+    assert_eq!(amp(&mut s, 1_000_000, 10.0), 0);
+    assert_eq!(s.count(Some(0), Reason::TrainTooLong), 1);
+    // After a pause longer than the train break, a new train ramps from zero.
+    assert_eq!(amp(&mut s, 3_500_000, 50.0), 30_000);
+}
+
+#[test]
+fn the_ramp_break_is_at_most_the_train_break() {
+    let mut l = Limits::default();
+    l.channels[1].ramp_break_us = l.channels[1].train_break_us + 1;
+    let e = l.check().unwrap_err();
+    assert_eq!((e.channel, e.field), (Some(1), "ramp_break_us"));
+    assert_eq!(e.max, u64::from(l.channels[1].train_break_us));
+}
+
+#[test]
+fn reasons_come_from_one_table() {
+    for (i, r) in Reason::ALL.iter().enumerate() {
+        assert_eq!(*r as usize, i);
+        assert!(!r.name().is_empty());
+        assert!(Reason::ALL[i + 1..].iter().all(|o| o.name() != r.name()));
+    }
+    assert_eq!(Reason::COUNT, 25);
+    assert!(Reason::ChargeClamped.is_clamp() && !Reason::TooSoon.is_clamp());
+    assert_eq!(Reason::RampConflict.name(), "ramp_conflict");
+}

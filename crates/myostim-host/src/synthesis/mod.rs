@@ -43,7 +43,7 @@ mod report;
 pub mod solver;
 
 use myostim_core::knee::KneeParams;
-use myostim_core::safety::{Limits, Reason};
+use myostim_core::safety::Limits;
 
 use crate::pattern::{ChannelArrays, StimPattern};
 use crate::simulate::{simulate_knee, SimOptions, Trajectory};
@@ -1065,14 +1065,10 @@ pub fn synthesize(
         ..Default::default()
     };
     for e in &supervised.events {
-        match e.reason {
-            Reason::AmplitudeClamped
-            | Reason::WidthClamped
-            | Reason::GapClamped
-            | Reason::AmplitudeRateLimited
-            | Reason::WidthRateLimited
-            | Reason::ChargeClamped => check.clamps += 1,
-            _ => check.refusals += 1,
+        if e.reason.is_clamp() {
+            check.clamps += 1;
+        } else {
+            check.refusals += 1;
         }
     }
 
