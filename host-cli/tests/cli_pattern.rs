@@ -329,7 +329,7 @@ fn encode_decode_round_trip() {
             "{}",
             r.stdout
         );
-        assert_eq!(bytes[0], 1, "the version byte");
+        assert_eq!(bytes[0], 2, "the version byte");
         // decode to a file and to stdout give the same JSON
         let json = sc.out("p.json");
         run_ok(&["pattern", "decode", s(&bin), "--out", s(&json)]);
@@ -484,11 +484,17 @@ fn bad_limits_files_name_the_key_and_the_value() {
     let bad: [(&str, &[&str]); 5] = [
         (
             "[device]\nwatchdog = 3\n",
-            &["unknown field `watchdog`", "line 2"],
+            &[
+                "line 2: device.watchdog: unknown key",
+                "watchdog_timeout_ms",
+            ],
         ),
         (
             "[channels.default]\nmax_current_mA = 50\n",
-            &["unknown field `max_current_mA`"],
+            &[
+                "channels.default.max_current_mA: unknown key",
+                "max_amplitude_mA",
+            ],
         ),
         (
             "[channels.3]\nmax_phase_width_us = 421\n",

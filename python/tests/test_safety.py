@@ -450,8 +450,8 @@ def test_limits_changes_are_seen_by_supervise():
 @pytest.mark.parametrize(
     ("text", "needles"),
     [
-        ("[device]\nwatchdog = 3\n", ["unknown field", "watchdog"]),
-        ("[channels.default]\nmax_current_mA = 50\n", ["unknown field", "max_current_mA"]),
+        ("[device]\nwatchdog = 3\n", ["unknown key", "watchdog"]),
+        ("[channels.default]\nmax_current_mA = 50\n", ["unknown key", "max_current_mA"]),
         ("[channels.3]\nmax_phase_width_us = 421\n", ["channels.3.max_phase_width_us = 421", "[0, 420]"]),
         ("[channels.default]\nmax_amplitude_mA = 131\n", ["channels.default.max_amplitude_mA = 131", "130]"]),
         ("[channels.0]\nmax_amplitude_mA = nan\n", ["channels.0.max_amplitude_mA = NaN"]),

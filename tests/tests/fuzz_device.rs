@@ -128,6 +128,7 @@ fn random_pattern(r: &mut Rng) -> DevicePattern {
                 c.max_amplitude_step_ua = 1_000 + r.below(50_000) as u32;
                 c.max_on_time_per_s_us = r.below(200_000) as u32;
                 c.max_train_us = 100_000 + r.below(3_000_000);
+                timing_fields(c, r);
             }
             l.channel_count = 1 + r.below(MAX_CHANNELS as u64) as u8;
             Some(l)
@@ -293,12 +294,59 @@ fn reject_index(e: &DecodeError) -> usize {
     }
 }
 
-/// Plays the first [`PLAY_US`] of a decoded pattern under the stricter of the default
-/// limits and its own, every pulse and event through the checker.
-fn play_checked(dp: &DevicePattern, stats: &mut Stats) -> Result<(), TestCaseError> {
-    let limits = dp
-        .limits
-        .map_or(Limits::default(), |l| Limits::default().tighten(&l));
+/// Draws the timing and rate fields of a channel's limits at and near the ends of
+/// their ranges: the train and ramp breaks (the ramp break at most the train break),
+/// the minimum interval and the width step.
+fn timing_fields(c: &mut myostim_core::safety::ChannelLimits, r: &mut Rng) {
+    let pick = |r: &mut Rng, lo: u64, hi: u64| -> u64 {
+        match r.below(4) {
+            0 => lo,
+            1 => hi,
+            2 => lo + r.below(hi - lo + 1).min(r.below(50_000)),
+            _ => lo + r.below(hi - lo + 1),
+        }
+    };
+    if r.chance(1, 2) {
+        c.train_break_us = pick(r, 1_000, 3_000_000) as u32;
+        c.ramp_break_us = if r.chance(1, 2) {
+            c.train_break_us
+        } else {
+            pick(r, 1_000, u64::from(c.train_break_us)) as u32
+        };
+    }
+    if r.chance(1, 3) {
+        c.min_interval_us = pick(r, 5_000, 30_000) as u32;
+    }
+    if r.chance(1, 3) {
+        c.max_width_step_us = pick(r, 1, 420) as u32;
+    }
+}
+
+/// The device's own limits for an input: the defaults, or (from a seed of the bytes)
+/// channels with random timing and rate fields, so that the device's and the
+/// pattern's limits combine in every direction of tightening.
+fn device_limits(bytes: &[u8]) -> Limits {
+    let mut l = Limits::default();
+    let mut r = Rng(u64::from(crc32(bytes)) | 1);
+    if r.chance(1, 2) {
+        for c in l.channels.iter_mut() {
+            timing_fields(c, &mut r);
+            c.max_amplitude_step_ua = 1_000 + r.below(30_000) as u32;
+        }
+    }
+    l
+}
+
+/// Plays the first [`PLAY_US`] of a decoded pattern under the stricter of the device's
+/// limits ([`device_limits`]) and its own, every pulse and event through the checker of
+/// the tightened limits, and every pulse also through a checker of each of the two.
+fn play_checked(
+    dp: &DevicePattern,
+    device: Limits,
+    stats: &mut Stats,
+) -> Result<(), TestCaseError> {
+    let own: Vec<Limits> = [Some(device), dp.limits].into_iter().flatten().collect();
+    let limits = dp.limits.map_or(device, |l| device.tighten(&l));
     let channels = dp.core_channels();
     let pattern = Pattern {
         channels: &channels,
@@ -310,11 +358,16 @@ fn play_checked(dp: &DevicePattern, stats: &mut Stats) -> Result<(), TestCaseErr
     };
     stats.played += 1;
     let mut k = Checker::new(limits, 0);
+    let mut ks: Vec<Checker> = own.iter().map(|l| Checker::new(*l, 0)).collect();
     let mut now = 0u64;
     while now < dp.end.0.min(PLAY_US) {
         stim.supervisor().feed(now);
         k.feed(now);
         k.watch(now);
+        for c in &mut ks {
+            c.feed(now);
+            c.watch(now);
+        }
         let items = std::cell::RefCell::new(Vec::new());
         let on = stim.tick(
             now,
@@ -324,8 +377,16 @@ fn play_checked(dp: &DevicePattern, stats: &mut Stats) -> Result<(), TestCaseErr
         );
         for item in items.into_inner() {
             match item {
-                Ok(p) => k.pulse(&p)?,
-                Err(e) => k.event(&e)?,
+                Ok(p) => {
+                    k.pulse(&p)?;
+                    for c in &mut ks {
+                        c.pulse(&p)?;
+                    }
+                }
+                Err(e) => {
+                    k.event(&e)?;
+                    ks.iter_mut().for_each(|c| c.follow_event(&e));
+                }
             }
         }
         k.tick_result(now, on)?;
@@ -361,7 +422,7 @@ fn one_input(bytes: &[u8], single_flip: bool, stats: &mut Stats) -> Result<(), T
                 again.as_ref() == Ok(&dp),
                 "re-encoding changed the pattern: {again:?}"
             );
-            play_checked(&dp, stats)?;
+            play_checked(&dp, device_limits(bytes), stats)?;
         }
     }
     Ok(())

@@ -1,4 +1,4 @@
-//! Properties of the safety supervisor (`../shared/docs/SAFETY.md`, `docs/SAFETY.md`):
+//! Properties of the safety supervisor (`docs/SAFETY.md`):
 //! random command streams fed straight to the [`Supervisor`], and random patterns
 //! played through the [`Stimulator`] (scheduler + supervisor), with random limits
 //! (presets tightened at random), emergency stops, re-arms, starved watchdogs and time

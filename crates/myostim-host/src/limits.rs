@@ -102,6 +102,40 @@ fn convert<L>(table: &str, f: &Field<L>, v: &Value) -> Result<u64> {
     Ok(n as u64)
 }
 
+/// The line (from 1) of `key` in table `table` of `text` (`device`, `channels.3`), for
+/// messages: the first line `key = …` after the table's header `[table]`.
+fn line_of(text: &str, table: &str, key: &str) -> Option<usize> {
+    let mut current = String::new();
+    for (i, line) in text.lines().enumerate() {
+        let t = line.trim();
+        if let Some(h) = t.strip_prefix('[') {
+            current = h
+                .split(']')
+                .next()
+                .unwrap_or("")
+                .replace([' ', '"', '\''], "");
+        } else if current == table {
+            if let Some(rest) = t.strip_prefix(key) {
+                if rest.trim_start().starts_with('=') {
+                    return Some(i + 1);
+                }
+            }
+        }
+    }
+    None
+}
+
+/// `e` with the line of `table`.`key` in `text` added, where it can be found.
+fn at_line(e: Error, text: &str, table: &str, key: &str) -> Error {
+    match (e, line_of(text, table, key)) {
+        (Error::LimitsValue { origin, message }, Some(n)) => Error::LimitsValue {
+            origin,
+            message: format!("line {n}: {message}"),
+        },
+        (e, _) => e,
+    }
+}
+
 fn preset(kind: &str, table: &str) -> Result<ChannelLimits> {
     match kind {
         "surface" => Ok(ChannelLimits::SURFACE),
@@ -131,7 +165,7 @@ fn unknown_key<L>(table: &str, key: &str, fields: &[Field<L>], extra: &[&str]) -
 
 /// Applies the keys of one `[channels.*]` table to `base`. A table that sets
 /// `train_break_ms` without `ramp_break_ms` sets the ramp break to the same value.
-fn apply_channel(table: &str, t: &Table, base: ChannelLimits) -> Result<ChannelLimits> {
+fn apply_channel(text: &str, table: &str, t: &Table, base: ChannelLimits) -> Result<ChannelLimits> {
     let mut c = base;
     let mut ramp_given = false;
     for (key, v) in t {
@@ -139,9 +173,11 @@ fn apply_channel(table: &str, t: &Table, base: ChannelLimits) -> Result<ChannelL
             continue;
         }
         let Some(f) = CHANNEL_FIELDS.iter().find(|f| f.key == key) else {
-            return Err(unknown_key(table, key, &CHANNEL_FIELDS, &["kind"]));
+            let e = unknown_key(table, key, &CHANNEL_FIELDS, &["kind"]);
+            return Err(at_line(e, text, table, key));
         };
-        (f.set)(&mut c, convert(table, f, v)?);
+        let n = convert(table, f, v).map_err(|e| at_line(e, text, table, key))?;
+        (f.set)(&mut c, n);
         ramp_given |= f.name == "ramp_break_us";
     }
     if !ramp_given && t.contains_key("train_break_ms") {
@@ -207,9 +243,11 @@ pub fn from_toml(text: &str) -> Result<Limits> {
             "device" => {
                 for (key, v) in sub_table("device", v)? {
                     let Some(f) = DEVICE_FIELDS.iter().find(|f| f.key == key) else {
-                        return Err(unknown_key("device", key, &DEVICE_FIELDS, &[]));
+                        let e = unknown_key("device", key, &DEVICE_FIELDS, &[]);
+                        return Err(at_line(e, text, "device", key));
                     };
-                    (f.set)(&mut limits, convert("device", f, v)?);
+                    let n = convert("device", f, v).map_err(|e| at_line(e, text, "device", key))?;
+                    (f.set)(&mut limits, n);
                 }
             }
             "channels" => channels = Some(sub_table("channels", v)?),
@@ -238,7 +276,7 @@ pub fn from_toml(text: &str) -> Result<Limits> {
             let t = sub_table("channels.default", v)?;
             let kind = kind_of("channels.default", t)?.unwrap_or("surface");
             let base = preset(kind, "channels.default")?;
-            let d = apply_channel("channels.default", t, base)?;
+            let d = apply_channel(text, "channels.default", t, base)?;
             probe(d, Some("channels.default"))?;
             d
         }
@@ -265,7 +303,7 @@ pub fn from_toml(text: &str) -> Result<Limits> {
             Some(k) => preset(k, &table)?,
             None => default,
         };
-        let resolved = apply_channel(&table, t, base)?;
+        let resolved = apply_channel(text, &table, t, base)?;
         probe(resolved, Some(&table))?;
         limits.channels[idx] = resolved;
     }
@@ -550,8 +588,19 @@ mod tests {
         let e = one("max_amplitude_mA", "\"10\"").unwrap_err().to_string();
         assert!(e.contains("expected a number"), "{e}");
         let e = one("max_train", "3").unwrap_err().to_string();
-        assert!(e.contains("channels.default.max_train: unknown key"), "{e}");
+        assert!(
+            e.contains("line 2: channels.default.max_train: unknown key"),
+            "{e}"
+        );
         assert!(e.contains("max_train_s"), "{e}");
+        let e =
+            from_toml("[device]\n\n[channels.4]\nkind = \"implanted\"\nmax_width_step_us = 0\n")
+                .unwrap_err()
+                .to_string();
+        assert!(
+            e.contains("line 5: channels.4.max_width_step_us = 0 is outside"),
+            "{e}"
+        );
     }
 
     #[test]
