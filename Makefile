@@ -11,7 +11,9 @@
 #               and the firmware run under QEMU (make firmware-test)
 #
 # Each target installs what it needs (the rustup target and components, a Python venv
-# with maturin, numpy and pytest), so a fresh machine needs nothing else.
+# with maturin, numpy and pytest), so a fresh machine needs nothing else. Binaries and
+# wheels are taken from where cargo puts them: its target directory (CARGO_TARGET_DIR,
+# a config's build.target-dir, else ./target), asked of `cargo metadata`.
 
 SHELL := /bin/bash
 .SHELLFLAGS := -eu -o pipefail -c
@@ -21,27 +23,31 @@ CARGO ?= cargo
 THUMB := thumbv7em-none-eabihf
 VENV := python/.venv
 PY := $(VENV)/bin/python
-WHEEL_DIR := target/wheels
+# $(shell) does not see the exported PATH above (GNU make 4.3), hence its own.
+TARGET_DIR := $(or $(shell PATH="$(HOME)/.cargo/bin:$$PATH" $(CARGO) metadata --format-version 1 --no-deps 2>/dev/null \
+    | python3 -c 'import json, sys; print(json.load(sys.stdin)["target_directory"])' 2>/dev/null),$(CURDIR)/target)
+MYOSTIM := $(TARGET_DIR)/release/myostim
+WHEEL_DIR := $(TARGET_DIR)/wheels
 
 .PHONY: demo test setup-rust setup-python lint rust-test thumb wheel python-test bench clean
 
 demo: setup-rust
 	$(CARGO) build --release -p myostim-cli
 	mkdir -p out
-	./target/release/myostim model show knee --out out/knee_default.toml
-	./target/release/myostim simulate --model default \
+	$(MYOSTIM) model show knee --out out/knee_default.toml
+	$(MYOSTIM) simulate --model default \
 	    --pattern examples/patterns/quadriceps_ramp_20hz.json \
 	    --duration 5 --out out/demo_trajectory.csv
-	./target/release/myostim plot out/demo_trajectory.csv --out out/demo_trajectory.png --title "Default knee, 20 Hz quadriceps train ramping to 420 µs (make demo)"
+	$(MYOSTIM) plot out/demo_trajectory.csv --out out/demo_trajectory.png --title "Default knee, 20 Hz quadriceps train ramping to 420 µs (make demo)"
 	for s in tracking point-to-point; do \
-	    ./target/release/myostim synthesize --strategy $$s --model default \
+	    $(MYOSTIM) synthesize --strategy $$s --model default \
 	        --out out/synth_$$s.json --report out/synth_$$s.report.json \
 	        --trajectory out/synth_$$s.csv; \
 	done
-	./target/release/myostim plot out/synth_tracking.report.json --out out/synth_tracking.png
-	./target/release/myostim plot out/synth_tracking.report.json \
+	$(MYOSTIM) plot out/synth_tracking.report.json --out out/synth_tracking.png
+	$(MYOSTIM) plot out/synth_tracking.report.json \
 	    out/synth_point-to-point.report.json --out out/synth_comparison.png
-	./target/release/myostim synthesis-table out/synth_tracking.report.json \
+	$(MYOSTIM) synthesis-table out/synth_tracking.report.json \
 	    out/synth_point-to-point.report.json
 
 test: setup-rust lint rust-test thumb python-test firmware-test
@@ -85,11 +91,12 @@ setup-python: $(VENV)/.stamp
 
 wheel: setup-rust setup-python
 	rm -f $(WHEEL_DIR)/myostim-*.whl
-	cd python && ../$(VENV)/bin/maturin build --release -o ../$(WHEEL_DIR)
+	cd python && ../$(VENV)/bin/maturin build --release -o $(WHEEL_DIR)
 	$(VENV)/bin/pip install -q --force-reinstall --no-deps $(WHEEL_DIR)/myostim-*.whl
 
 python-test: wheel
-	cd python && ../$(PY) -m pytest -q
+	$(CARGO) build --release -q -p myostim-cli
+	cd python && MYOSTIM_BIN=$(MYOSTIM) ../$(PY) -m pytest -q
 
 bench: setup-rust wheel
 	$(CARGO) bench -p myostim-benches

@@ -1,8 +1,9 @@
 /* Memory map of the Arm MPS2+ AN386 (Cortex-M4 with FPU), as QEMU's mps2-an386 models it:
  * 4 MiB of code SRAM at 0x0000_0000 (the ZBT SSRAM1, where QEMU's -kernel loads the
  * image) and 4 MiB of data SRAM at 0x2000_0000. The budgets of the firmware are far
- * smaller (docs/PERFORMANCE.md: flash <= 64 KiB, static RAM <= 16 KiB) and are checked
- * with `size`, not by this file.
+ * smaller (flash <= 96 KiB: text + data; RAM <= 40 KiB: data + bss + the stack's measured
+ * peak) and are checked by firmware/qemu-test.sh (`make firmware-test`) with `size` and
+ * the runs' stack peaks, not by this file (docs/firmware.md, "Budgets").
  *
  * To retarget a real board, change these two lines (and nothing else in the linker
  * set-up): e.g. an STM32F405/F407 (1 MiB flash, 128 KiB SRAM):

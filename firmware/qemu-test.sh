@@ -4,43 +4,98 @@
 # on the firmware under qemu-system-arm (mps2-an386), and checks that the pulses and
 # events it emits are byte for byte those of `myostim pattern supervise` on the host for
 # the same bytes, and that its f32 knee observer prints exactly the host's f32 states
-# (tests/golden/firmware/*.knee_f32.txt); then runs the fault cases (corrupted patterns, limits violated, a
-# starved watchdog, a latched emergency stop, a panic, bad command lines) and checks
-# exit statuses and that nothing is emitted when it must not be.
+# (tests/golden/firmware/*.knee_f32.txt); then runs the fault cases (corrupted patterns,
+# limits violated, a starved watchdog, a latched emergency stop, a panic, bad command
+# lines) and checks exit statuses and that nothing is emitted when it must not be; last,
+# checks the firmware's budgets (below).
 #
-# Usage: firmware/qemu-test.sh        (from anywhere; writes under target/firmware-test)
+# Budgets (docs/firmware.md, "Budgets"), checked for every firmware ELF the test runs:
+#   flash: text + data (`size`) at most FLASH_BUDGET bytes;
+#   RAM: data + bss (`size`) plus the deepest stack of all its runs (the painted stack's
+#        high-water mark, the log's `m,stack_peak_bytes` line) at most RAM_BUDGET bytes;
+#   instructions (exact counts under QEMU with the project's TCG plugin,
+#        tools/qemu-insncount, through firmware/insncount.sh), on the runs made with
+#        `run_counted`: every region of a kind at most its budget in REGION_BUDGET.
+# To add a firmware: build it, give its ELF to `run`/`run_counted` (RUN_ELF=...), and
+# add it to `elves` so that its size and RAM are checked.
+#
+# Usage: firmware/qemu-test.sh   (from anywhere). Binaries are found where cargo puts
+# them (CARGO_TARGET_DIR honoured); its files go to TARGET/firmware-test.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 fw="$root/firmware"
-out="$root/target/firmware-test"
 cargo=${CARGO:-cargo}
 
-if ! command -v qemu-system-arm >/dev/null; then
-  echo "installing qemu-system-arm"
-  if [ "$(id -u)" != 0 ]; then echo "qemu-system-arm is missing and this is not root: apt-get install qemu-system-arm" >&2; exit 1; fi
-  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq qemu-system-arm >/dev/null
-fi
+FLASH_BUDGET=$((96 * 1024))
+RAM_BUDGET=$((40 * 1024))
+declare -A REGION_BUDGET=([tick]=2000 [knee_step]=4000)
 
+# need COMMAND PACKAGE: installs the Debian package with apt-get when COMMAND is missing.
+need() {
+  command -v "$1" >/dev/null && return 0
+  if [ "$(id -u)" != 0 ]; then echo "$1 is missing and this is not root: apt-get install $2" >&2; exit 1; fi
+  echo "installing $2"
+  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "$2" >/dev/null
+}
+need qemu-system-arm qemu-system-arm
+need size binutils
+need python3 python3
+
+# The target directory of the cargo workspace in $1 (CARGO_TARGET_DIR, a config's
+# build.target-dir, or DIR/target).
+target_dir() {
+  (cd "$1" && $cargo metadata --format-version 1 --no-deps) |
+    python3 -c 'import json, sys; print(json.load(sys.stdin)["target_directory"])'
+}
 (cd "$root" && $cargo build --release -q -p myostim-cli)
 (cd "$fw" && $cargo build --release -q)
-cli="$root/target/release/myostim"
-elf="$fw/target/thumbv7em-none-eabihf/release/myostim-fw"
+root_target=$(target_dir "$root")
+cli="$root_target/release/myostim"
+elf="$(target_dir "$fw")/thumbv7em-none-eabihf/release/myostim-fw"
+out="$root_target/firmware-test"
 rm -rf "$out"; mkdir -p "$out"
+# The firmware ELFs whose flash and RAM are checked at the end.
+elves=("$elf")
 
 passed=0; failed=0
 ok() { passed=$((passed + 1)); echo "ok   $1"; }
 fail() { failed=$((failed + 1)); echo "FAIL $1" >&2; }
 
-# run NAME [FIRMWARE ARGS...]: runs the firmware, log in $out/NAME.log, status in $rc.
-run() {
-  local name=$1; shift
-  local semi="enable=on,target=native,arg=myostim-fw"
+# run NAME [FIRMWARE ARGS...]: runs the firmware $RUN_ELF (default: myostim-fw), log in
+# $out/NAME.log, QEMU's stderr in $out/NAME.stderr, status in $rc. The stack peak of the
+# run, when its log has one, counts towards its ELF's RAM budget.
+# run_counted NAME [FIRMWARE ARGS...]: the same with the instruction counter; the counts
+# (insncount.sh's summary) in $out/NAME.insns, each region kind checked against its budget.
+declare -A stack_peak stack_peak_run
+run() { run_qemu "" "$@"; }
+run_counted() {
+  local name=$1 e=${RUN_ELF:-$elf}
+  run_qemu "$("$fw/insncount.sh" --plugin "$e")" "$@"
+  if ! "$fw/insncount.sh" --summary "$e" "$out/$name.stderr" >"$out/$name.insns"; then
+    fail "$name: no instruction counts ($out/$name.stderr)"; return
+  fi
+  local kind n max
+  while read -r kind n _ _ max; do
+    kind=${kind%:}; [ "$kind" = "${kind#total_insns}" ] || continue
+    n=${n#regions=}; max=${max#max=}
+    local budget=${REGION_BUDGET[$kind]:-}
+    [ -n "$budget" ] || { fail "$name: no budget for the region kind '$kind'"; continue; }
+    [ "$max" -le "$budget" ] && ok "$name: every $kind within $budget instructions ($n, at most $max)" \
+      || fail "$name: a $kind took $max instructions, over its budget of $budget ($out/$name.insns)"
+  done <"$out/$name.insns"
+}
+run_qemu() {
+  local plugin=$1 name=$2 e=${RUN_ELF:-$elf}; shift 2
+  local semi="enable=on,target=native,arg=$(basename "$e")"
   for a in "$@"; do semi="$semi,arg=$a"; done
+  local p=(); [ -z "$plugin" ] || p=(-plugin "$plugin")
   set +e
   timeout 120 qemu-system-arm -cpu cortex-m4 -machine mps2-an386 -nographic \
-    -semihosting-config "$semi" -kernel "$elf" >"$out/$name.log" 2>"$out/$name.stderr"
+    -semihosting-config "$semi" "${p[@]}" -kernel "$e" >"$out/$name.log" 2>"$out/$name.stderr"
   rc=$?
   set -e
+  local peak; peak=$(sed -n 's/^m,stack_peak_bytes \([0-9]*\)$/\1/p' "$out/$name.log")
+  if [ -n "$peak" ] && [ "$peak" -gt "${stack_peak[$e]:-0}" ]; then stack_peak[$e]=$peak; stack_peak_run[$e]=$name; fi
 }
 
 # The firmware's log as the host's pulses and events CSV (log2csv.py).
@@ -57,7 +112,7 @@ for json in "$root"/tests/golden/supervise/*.json; do
   enc=(); [ -f "$limits" ] && enc=(--limits "$limits")
   "$cli" pattern encode "$json" "${enc[@]}" --out "$out/$name.bin" >/dev/null
   "$cli" pattern supervise "$out/$name.bin" --out "$out/$name.host.pulses.csv" --events "$out/$name.host.events.csv" >/dev/null
-  run "$name" "$out/$name.bin" --knee
+  run_counted "$name" "$out/$name.bin" --knee
   status_is "$name" 0
   to_csv "$name"
   n=$(($(wc -l <"$out/$name.host.pulses.csv") - 1)); m=$(($(wc -l <"$out/$name.host.events.csv") - 1))
@@ -153,6 +208,21 @@ fault_prefix panic 300000
 run no_file "$out/does-not-exist.bin"; status_is no_file 4
 run bad_option "$good" --starve-at-us soon; status_is bad_option 4
 for c in no_file bad_option; do [ "$(npulses "$out/$c.log")" = 0 ] && ok "$c: no pulse emitted" || fail "$c: pulses emitted"; done
+
+# 5. Budgets: flash and RAM of every firmware ELF (the instruction budgets are checked
+# by run_counted above).
+for e in "${elves[@]}"; do
+  b=$(basename "$e")
+  read -r text data bss _ < <(size "$e" | awk 'NR==2')
+  flash=$((text + data))
+  [ "$flash" -le "$FLASH_BUDGET" ] && ok "$b: flash $flash B (text $text + data $data) within $FLASH_BUDGET B" \
+    || fail "$b: flash $flash B (text $text + data $data) over its budget of $FLASH_BUDGET B"
+  peak=${stack_peak[$e]:-}
+  if [ -z "$peak" ]; then fail "$b: no run reported its stack peak (m,stack_peak_bytes)"; continue; fi
+  ram=$((data + bss + peak))
+  [ "$ram" -le "$RAM_BUDGET" ] && ok "$b: RAM $ram B (data $data + bss $bss + stack peak $peak, ${stack_peak_run[$e]}) within $RAM_BUDGET B" \
+    || fail "$b: RAM $ram B (data $data + bss $bss + stack peak $peak, ${stack_peak_run[$e]}) over its budget of $RAM_BUDGET B"
+done
 
 echo "firmware-test: $passed passed, $failed failed"
 [ "$failed" = 0 ]

@@ -6,6 +6,10 @@ are still computed once per session and shared; tests must not modify the arrays
 
 from __future__ import annotations
 
+import json
+import os
+import shutil
+import subprocess
 from pathlib import Path
 from typing import Callable
 
@@ -18,6 +22,22 @@ REPO = Path(__file__).resolve().parents[2]
 EXAMPLE_RAMP = REPO / "examples" / "patterns" / "quadriceps_ramp_20hz.json"
 
 ChannelFactory = Callable[..., dict]
+
+
+def myostim_cli() -> Path:
+    """The `myostim` binary: $MYOSTIM_BIN, else built with cargo (a no-op when fresh) and
+    taken from cargo's target directory (CARGO_TARGET_DIR honoured), as `cargo metadata`
+    reports it."""
+    env = os.environ.get("MYOSTIM_BIN")
+    if env:
+        return Path(env)
+    cargo = shutil.which("cargo") or str(Path.home() / ".cargo" / "bin" / "cargo")
+    subprocess.run([cargo, "build", "--release", "-q", "-p", "myostim-cli"], cwd=REPO, check=True)
+    meta = subprocess.run(
+        [cargo, "metadata", "--format-version", "1", "--no-deps"],
+        cwd=REPO, check=True, capture_output=True, text=True,
+    )
+    return Path(json.loads(meta.stdout)["target_directory"]) / "release" / "myostim"
 
 
 @pytest.fixture(scope="session")

@@ -5,8 +5,6 @@ Each figure is checked for its axes, its lines' data and labels, and saved as a 
 from __future__ import annotations
 
 import json
-import os
-import shutil
 import subprocess
 from pathlib import Path
 
@@ -15,20 +13,15 @@ import pytest
 
 import myostim
 
-from conftest import REPO
+from conftest import REPO, myostim_cli
 
 DATA = REPO / "data" / "gait2392_walk"
 
 
 @pytest.fixture(scope="module")
 def cli() -> Path:
-    """The `myostim` binary: $MYOSTIM_BIN, else built with cargo (a no-op when fresh)."""
-    env = os.environ.get("MYOSTIM_BIN")
-    if env:
-        return Path(env)
-    cargo = shutil.which("cargo") or str(Path.home() / ".cargo" / "bin" / "cargo")
-    subprocess.run([cargo, "build", "--release", "-q", "-p", "myostim-cli"], cwd=REPO, check=True)
-    return REPO / "target" / "release" / "myostim"
+    """The `myostim` binary (conftest.myostim_cli)."""
+    return myostim_cli()
 
 
 @pytest.fixture(scope="module")

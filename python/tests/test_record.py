@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import csv
 import json
-import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -17,7 +15,7 @@ from mcap.reader import NonSeekingReader, make_reader
 
 import myostim
 
-from conftest import EXAMPLE_RAMP, REPO
+from conftest import EXAMPLE_RAMP, REPO, myostim_cli
 
 GOLDEN = REPO / "tests" / "golden" / "supervise"
 
@@ -33,15 +31,8 @@ N_EVENTS = golden_rows("clamped_triplets.events.csv")
 
 @pytest.fixture(scope="session")
 def cli() -> Path:
-    """The `myostim` binary: $MYOSTIM_BIN, else built with cargo (a no-op when fresh)."""
-    env = os.environ.get("MYOSTIM_BIN")
-    if env:
-        return Path(env)
-    cargo = shutil.which("cargo") or str(Path.home() / ".cargo" / "bin" / "cargo")
-    subprocess.run(
-        [cargo, "build", "--release", "-q", "-p", "myostim-cli"], cwd=REPO, check=True
-    )
-    return REPO / "target" / "release" / "myostim"
+    """The `myostim` binary (conftest.myostim_cli)."""
+    return myostim_cli()
 
 
 def run(cli: Path, *args: object) -> subprocess.CompletedProcess:
