@@ -2,8 +2,40 @@
 //! only holds helpers they share.
 #![deny(missing_docs)]
 
+use std::ffi::OsStr;
+
 use myostim_host::pattern::StimPattern;
 use myostim_host::simulate::Ramp;
+
+/// The environment variable that asks the golden-file tests to rewrite their files.
+pub const BLESS_VAR: &str = "MYOSTIM_BLESS";
+
+/// Whether the golden-file tests rewrite their files instead of comparing: the one rule
+/// for every golden file, read from [`BLESS_VAR`] by [`bless_requested`].
+///
+/// # Panics
+/// When the variable holds anything but `1`, `0` or nothing (see [`bless_requested`]), so
+/// that a mistyped request neither rewrites nor silently compares.
+pub fn bless() -> bool {
+    bless_requested(std::env::var_os(BLESS_VAR).as_deref()).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// The blessing rule for a value of [`BLESS_VAR`]: exactly `1` rewrites the golden files;
+/// unset, empty or `0` compares with them; any other value is an error naming it.
+pub fn bless_requested(value: Option<&OsStr>) -> Result<bool, String> {
+    let Some(v) = value else {
+        return Ok(false);
+    };
+    match v.to_str() {
+        Some("" | "0") => Ok(false),
+        Some("1") => Ok(true),
+        _ => Err(format!(
+            "{BLESS_VAR}={}: set it to 1 to rewrite the golden files, or to 0 (or leave it \
+             unset) to compare with them",
+            v.to_string_lossy()
+        )),
+    }
+}
 
 /// The demo's pattern: 20 Hz quadriceps train ramping in ten 0.1 s steps to 420 µs,
 /// held until 3 s, off until 5 s (40 mA).
@@ -56,4 +88,26 @@ pub fn identification_subject() -> myostim_core::knee::KneeParams<f64> {
     m.quadriceps.u_c = 10.0;
     m.quadriceps.u_r = 5.0;
     m
+}
+
+#[cfg(test)]
+mod tests {
+    use super::bless_requested;
+    use std::ffi::OsStr;
+
+    #[test]
+    fn only_one_blesses() {
+        assert_eq!(bless_requested(Some(OsStr::new("1"))), Ok(true));
+        for compare in [None, Some(""), Some("0")] {
+            assert_eq!(
+                bless_requested(compare.map(OsStr::new)),
+                Ok(false),
+                "{compare:?}"
+            );
+        }
+        for bad in ["true", "yes", "2", " 1", "01", "on"] {
+            let e = bless_requested(Some(OsStr::new(bad))).unwrap_err();
+            assert!(e.starts_with(&format!("MYOSTIM_BLESS={bad}: ")), "{e}");
+        }
+    }
 }

@@ -115,7 +115,7 @@ fn angles_f64(p: &StimPattern) -> Vec<f64> {
 
 #[test]
 fn f32_knee_observer_matches_its_golden_vectors() {
-    let bless = std::env::var_os("MYOSTIM_BLESS").is_some();
+    let bless = myostim_integration_tests::bless();
     let cases = cases();
     assert!(cases.len() >= 4, "the corpus has {} patterns", cases.len());
     for case in &cases {

@@ -42,7 +42,7 @@ fn outputs(pattern: &Path) -> (String, String) {
 
 #[test]
 fn supervised_pulses_match_the_golden_corpus() {
-    let bless = std::env::var_os("MYOSTIM_BLESS").is_some();
+    let bless = myostim_integration_tests::bless();
     let cases = cases();
     assert!(cases.len() >= 4, "the corpus has {} patterns", cases.len());
     for case in &cases {
