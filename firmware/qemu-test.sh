@@ -74,15 +74,16 @@ run_counted() {
   if ! "$fw/insncount.sh" --summary "$e" "$out/$name.stderr" >"$out/$name.insns"; then
     fail "$name: no instruction counts ($out/$name.stderr)"; return
   fi
-  local kind n max
+  local kind n max regions=0
   while read -r kind n _ _ max; do
     kind=${kind%:}; [ "$kind" = "${kind#total_insns}" ] || continue
-    n=${n#regions=}; max=${max#max=}
+    n=${n#regions=}; max=${max#max=}; regions=$((regions + 1))
     local budget=${REGION_BUDGET[$kind]:-}
     [ -n "$budget" ] || { fail "$name: no budget for the region kind '$kind'"; continue; }
     [ "$max" -le "$budget" ] && ok "$name: every $kind within $budget instructions ($n, at most $max)" \
       || fail "$name: a $kind took $max instructions, over its budget of $budget ($out/$name.insns)"
   done <"$out/$name.insns"
+  [ "$regions" -gt 0 ] || fail "$name: no measured region (no marker functions in $e, or none reached)"
 }
 run_qemu() {
   local plugin=$1 name=$2 e=${RUN_ELF:-$elf}; shift 2
