@@ -159,7 +159,7 @@ c = bytearray(b); c[len(c) // 2] ^= 0x10                       # one flipped bit
 open(out + '/bad_crc.bin', 'wb').write(c)
 open(out + '/truncated.bin', 'wb').write(b[:len(b) - 7])         # cut short
 open(out + '/too_short.bin', 'wb').write(b[:3])
-v = bytearray(b[:-4]); v[0] = 2                                  # version 2, valid CRC
+v = bytearray(b[:-4]); v[0] = 3                                  # version 3, valid CRC
 open(out + '/wrong_version.bin', 'wb').write(v + zlib.crc32(bytes(v)).to_bytes(4, 'little'))
 t = bytearray(b[:-4]) + b'\x00'                                  # a trailing byte, valid CRC
 open(out + '/trailing.bin', 'wb').write(t + zlib.crc32(bytes(t)).to_bytes(4, 'little'))
@@ -167,7 +167,7 @@ PY
 run bad_crc "$out/bad_crc.bin"; refused bad_crc "bad CRC"
 run truncated "$out/truncated.bin"; refused truncated "bad CRC"
 run too_short "$out/too_short.bin"; refused too_short "too short"
-run wrong_version "$out/wrong_version.bin"; refused wrong_version "version 2: this code reads version 1"
+run wrong_version "$out/wrong_version.bin"; refused wrong_version "version 3: this code reads version 2"
 run trailing "$out/trailing.bin"; refused trailing "1 bytes after the payload"
 # Limits violated: 120 mA against the device's 100 mA (encoded without limits, so the
 # host's encoder does not refuse it; the device does).

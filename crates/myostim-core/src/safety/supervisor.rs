@@ -569,20 +569,31 @@ impl Supervisor {
             self.record(sink, ev(t_us, chan, Reason::GapClamped, r, l, l));
             gap = lim.max_interphase_gap_us;
         }
-        // Rate of change per pulse: within the step above `up` and below `down`, or
-        // no value at all.
-        let step = |up: u32, down: u32, want: u32, max_step: u32| -> Option<u32> {
-            let (lo, hi) = (down.saturating_sub(max_step), up.saturating_add(max_step));
-            (lo <= hi).then(|| want.clamp(lo, hi))
-        };
-        let (Some(a2), Some(w2)) = (
-            step(up_amp, prev_amp, amp, lim.max_amplitude_step_ua),
-            step(up_width, prev_width, width, lim.max_width_step_us),
-        ) else {
+        // After a ramp restart within a train, no value may be within the step both of
+        // zero and of the previous pulse (checked only then: the rare case).
+        if ramp_restart
+            && (prev_amp.saturating_sub(lim.max_amplitude_step_ua) > lim.max_amplitude_step_ua
+                || prev_width.saturating_sub(lim.max_width_step_us) > lim.max_width_step_us)
+        {
             let (p, l) = (Raw::Unsigned(pause.unwrap_or(0)), uint(lim.ramp_break_us));
             self.record(sink, ev(t_us, chan, Reason::RampConflict, p, Raw::ZERO, l));
             return None;
+        }
+        // Rate of change per pulse: at most a step above `up` and below `down` (the
+        // two are the previous pulse but after a ramp restart, where `up` is zero;
+        // `down - step ≤ up + step` by the check above).
+        let step = |up: u32, down: u32, want: u32, max_step: u32| -> u32 {
+            let hi = up.saturating_add(max_step);
+            if want > hi {
+                hi
+            } else if want.saturating_add(max_step) < down {
+                down - max_step
+            } else {
+                want
+            }
         };
+        let a2 = step(up_amp, prev_amp, amp, lim.max_amplitude_step_ua);
+        let w2 = step(up_width, prev_width, width, lim.max_width_step_us);
         if a2 != amp {
             let l = ua(lim.max_amplitude_step_ua);
             self.record(
