@@ -35,7 +35,12 @@ fn main() -> ExitCode {
     match cmd::run(&cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("Error: {e:#}");
+            // Input text quoted in a message (names, file contents) may carry ESC or
+            // a bidirectional override: shown escaped, never interpreted.
+            eprintln!(
+                "Error: {}",
+                myostim_host::text::printable(&format!("{e:#}"))
+            );
             ExitCode::from(1)
         }
     }

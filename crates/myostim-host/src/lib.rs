@@ -23,6 +23,8 @@
 //!   activation → excitation → stimulus, and paper 2's activation scaling fit;
 //!   [`csvtable`]: the numeric CSV tables they read and write.
 //! * [`coactuation`]: hybrid-orthosis co-actuation (paper 3, M7) on Clarabel.
+//! * [`text`]: text from inputs made safe to show on a terminal and in SVG (control and
+//!   bidirectional-override characters escaped).
 #![deny(missing_docs)]
 
 pub mod coactuation;
@@ -42,5 +44,6 @@ pub mod record;
 pub mod simulate;
 pub mod supervise;
 pub mod synthesis;
+pub mod text;
 
 pub use error::{Error, Result};

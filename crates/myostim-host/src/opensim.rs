@@ -19,7 +19,8 @@
 //! Header lines up to `endheader` are the name (a line without `=`, first), `key=value`
 //! pairs and free description lines; then one line of tab-separated column labels
 //! (the first is `time`, in s), then one line per row of tab-separated numbers (spaces
-//! around a number are ignored, as OpenSim pads its fixed-width numbers). `inDegrees`
+//! around a number are ignored, as OpenSim pads its fixed-width numbers; NaN and ±∞,
+//! in any spelling, are refused with the line and the column). `inDegrees`
 //! says whether rotational coordinates are in degrees (`yes`) or radians (`no`); the
 //! other columns carry the units of the quantity they name (N·m for moments, N for
 //! forces, 0–1 for activations). The old SIMM keys `datarows`/`datacolumns` are read as
@@ -261,6 +262,14 @@ impl StoTable {
                         f.trim()
                     ))
                 })?;
+                if !x.is_finite() {
+                    return Err(err(format!(
+                        "line {ln}, column {} ('{}'): {:?} is not a finite number",
+                        j + 1,
+                        labels[j],
+                        f.trim()
+                    )));
+                }
                 columns[j].push(x);
             }
         }
@@ -382,7 +391,7 @@ impl crate::simulate::Trajectory {
 mod tests {
     use super::*;
 
-    const SAMPLE: &str = "Inverse Dynamics Generalized Forces\nversion=1\nnRows=3\nnColumns=3\ninDegrees=no\nendheader\ntime\tknee_angle_r_moment\tankle_angle_r_moment\n      0.50000000\t     -1.25000000\t      0.25000000\n      0.51000000\t     -1.50000000\t      nan\n      0.52000000\t      2.00000000\t      0.75000000\n";
+    const SAMPLE: &str = "Inverse Dynamics Generalized Forces\nversion=1\nnRows=3\nnColumns=3\ninDegrees=no\nendheader\ntime\tknee_angle_r_moment\tankle_angle_r_moment\n      0.50000000\t     -1.25000000\t      0.25000000\n      0.51000000\t     -1.50000000\t      0.50000000\n      0.52000000\t      2.00000000\t      0.75000000\n";
 
     #[test]
     fn reads_opensim_layout() {
@@ -398,7 +407,10 @@ mod tests {
             t.column("knee_angle_r_moment").unwrap(),
             &[-1.25, -1.5, 2.0]
         );
-        assert!(t.column("ankle_angle_r_moment").unwrap()[1].is_nan());
+        assert_eq!(
+            t.column("ankle_angle_r_moment").unwrap(),
+            &[0.25, 0.5, 0.75]
+        );
     }
 
     /// Written by OpenSim 4.6 (testdata/opensim/README.md).
@@ -504,5 +516,21 @@ mod tests {
         let bad = SAMPLE.replace("0.52000000", "0.50000000");
         let e = StoTable::parse(&bad, None).unwrap_err().to_string();
         assert!(e.contains("row 3: time 0.5 s does not follow"), "{e}");
+    }
+
+    #[test]
+    fn refuses_nan_and_infinity_with_line_and_column() {
+        for bad_value in ["NaN", "nan", "inf", "-inf", "infinity", "1e999"] {
+            let bad = SAMPLE.replace("-1.50000000", bad_value);
+            let e = StoTable::parse(&bad, Some(Path::new("id.sto")))
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("id.sto"), "{bad_value}: {e}");
+            assert!(
+                e.contains("line 9, column 2 ('knee_angle_r_moment')")
+                    && e.contains("is not a finite number"),
+                "{bad_value}: {e}"
+            );
+        }
     }
 }

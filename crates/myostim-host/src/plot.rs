@@ -481,28 +481,72 @@ impl Figure {
         Ok(())
     }
 
+    /// The figure with every text ([`crate::text::printable`]): no control or
+    /// bidirectional-override character of a title, label or cell reaches a picture
+    /// (in SVG most of them are not even allowed).
+    fn printable(&self) -> Figure {
+        let p = |s: &String| crate::text::printable(s).into_owned();
+        Figure {
+            title: p(&self.title),
+            x_label: p(&self.x_label),
+            columns: self.columns,
+            panels: self
+                .panels
+                .iter()
+                .map(|q| Panel {
+                    title: p(&q.title),
+                    x_label: q.x_label.as_ref().map(p),
+                    y_label: p(&q.y_label),
+                    series: q
+                        .series
+                        .iter()
+                        .map(|s| Series {
+                            label: p(&s.label),
+                            colour_of: s.colour_of.as_ref().map(p),
+                            ..s.clone()
+                        })
+                        .collect(),
+                    bars: q.bars.as_ref().map(|b| Bars {
+                        categories: b.categories.iter().map(p).collect(),
+                        groups: b.groups.iter().map(|(n, v)| (p(n), v.clone())).collect(),
+                    }),
+                    table: q
+                        .table
+                        .iter()
+                        .map(|row| row.iter().map(p).collect())
+                        .collect(),
+                    ..q.clone()
+                })
+                .collect(),
+        }
+    }
+
     /// The figure as SVG text.
     pub fn to_svg(&self, path: &Path) -> Result<String> {
-        self.check(path)?;
+        let fig = self.printable();
+        let this = &fig;
+        this.check(path)?;
         // Layout measures text with the same font.
         register_font();
         let mut text = String::new();
         {
-            let root = SVGBackend::with_string(&mut text, self.size()).into_drawing_area();
-            self.draw(&root, path)?;
+            let root = SVGBackend::with_string(&mut text, this.size()).into_drawing_area();
+            this.draw(&root, path)?;
         }
         Ok(text)
     }
 
     /// The figure as PNG bytes (8-bit RGB).
     pub fn to_png(&self, path: &Path) -> Result<Vec<u8>> {
-        self.check(path)?;
+        let fig = self.printable();
+        let this = &fig;
+        this.check(path)?;
         register_font();
-        let (w, h) = self.size();
+        let (w, h) = this.size();
         let mut rgb = vec![0u8; (w * h * 3) as usize];
         {
             let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
-            self.draw(&root, path)?;
+            this.draw(&root, path)?;
         }
         let mut out = Vec::new();
         {

@@ -29,7 +29,7 @@
 
 mod firmware;
 
-pub use firmware::FirmwareLog;
+pub use firmware::{convert as convert_firmware, Converted, FirmwareLog};
 
 use std::collections::BTreeMap;
 use std::io::Cursor;
@@ -803,8 +803,187 @@ pub struct Recording {
     pub library: String,
 }
 
+/// What [`check_structure`] found in a file's records.
+struct Structure {
+    /// The header's library.
+    library: String,
+    /// The metadata records, in file order.
+    metadata: Vec<mcap::records::Metadata>,
+}
+
+/// Walks every record of an MCAP file with every check the format allows, and
+/// cross-checks the summary against the data: the magic at both ends and nothing after
+/// it; each record's length within the file; the chunk CRCs, the data section's CRC (in
+/// the data end record) and the summary section's CRC (in the footer, which covers the
+/// footer's own offsets); one header first and one footer last; the footer's summary
+/// offset pointing at the summary that [`mcap::Summary::read`] parses; the statistics
+/// record's message, channel, schema and metadata counts and its time span equal to what
+/// the data holds; every metadata index pointing at a metadata record of its name. A CRC
+/// of 0 means the writer computed none (MCAP specification) and is not checked.
+fn check_structure(bytes: &[u8]) -> Result<Structure> {
+    use mcap::records::Record;
+    use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
+    let bad = |what: String| rec_error(format!("malformed MCAP: {what}"));
+    // The records inside each chunk must fit it before the strict pass walks them (the
+    // mcap crate's reader would otherwise underflow on an inner length past the chunk).
+    for record in mcap::read::LinearReader::new(bytes).map_err(|e| bad(e.to_string()))? {
+        if let Record::Chunk { header, data } = record.map_err(|e| bad(e.to_string()))? {
+            if header.compression.is_empty() && header.uncompressed_size != data.len() as u64 {
+                return Err(bad(format!(
+                    "a chunk of {} bytes says it holds {}",
+                    data.len(),
+                    header.uncompressed_size
+                )));
+            }
+            let mut at = 0usize;
+            while at < data.len() {
+                let fits = data
+                    .get(at + 1..at + 9)
+                    .and_then(|b| <[u8; 8]>::try_from(b).ok())
+                    .map(u64::from_le_bytes)
+                    .and_then(|len| usize::try_from(len).ok())
+                    .and_then(|len| (at + 9).checked_add(len))
+                    .filter(|&end| end <= data.len());
+                match fits {
+                    Some(end) => at = end,
+                    None => {
+                        return Err(bad(format!(
+                            "a record at byte {at} of a chunk runs past the chunk's end"
+                        )))
+                    }
+                }
+            }
+        }
+    }
+    let mut reader = LinearReader::new_with_options(
+        LinearReaderOptions::default()
+            .with_validate_chunk_crcs(true)
+            .with_validate_data_section_crc(true)
+            .with_validate_summary_section_crc(true)
+            .with_check_finishes_after_end_magic(true)
+            .with_record_length_limit(bytes.len()),
+    );
+    let mut pos = 0usize;
+    let mut library: Option<String> = None;
+    let mut records = 0usize;
+    let mut metadata = Vec::new();
+    let mut messages = 0u64;
+    let mut channels = std::collections::BTreeSet::new();
+    let mut schemas = std::collections::BTreeSet::new();
+    let mut span: Option<(u64, u64)> = None;
+    let mut footer = None;
+    let mut data_end = false;
+    while let Some(event) = reader.next_event() {
+        match event.map_err(|e| bad(e.to_string()))? {
+            LinearReadEvent::ReadRequest(need) => {
+                let take = need.min(bytes.len() - pos);
+                reader.insert(take).copy_from_slice(&bytes[pos..pos + take]);
+                reader.notify_read(take);
+                pos += take;
+            }
+            LinearReadEvent::Record { opcode, data } => {
+                let record = mcap::parse_record(opcode, data).map_err(|e| bad(e.to_string()))?;
+                if footer.is_some() {
+                    return Err(bad("a record after the footer".into()));
+                }
+                match (&record, records) {
+                    (Record::Header(h), 0) => library = Some(h.library.clone()),
+                    (Record::Header(_), _) => return Err(bad("a second header record".into())),
+                    (_, 0) => return Err(bad("the first record is not the header".into())),
+                    _ => {}
+                }
+                records += 1;
+                match record {
+                    Record::Message { header, .. } => {
+                        if data_end {
+                            return Err(bad("a message after the data end record".into()));
+                        }
+                        messages += 1;
+                        let t = header.log_time;
+                        span = Some(span.map_or((t, t), |(a, b)| (a.min(t), b.max(t))));
+                    }
+                    Record::Channel(c) => {
+                        channels.insert(c.id);
+                    }
+                    Record::Schema { header, .. } => {
+                        schemas.insert(header.id);
+                    }
+                    Record::Metadata(m) if !data_end => metadata.push(m),
+                    Record::DataEnd(_) => data_end = true,
+                    Record::Footer(f) => footer = Some(f),
+                    _ => {}
+                }
+            }
+        }
+    }
+    let footer = footer.ok_or_else(|| bad("no footer record".into()))?;
+    let library = library.ok_or_else(|| bad("no header record".into()))?;
+    if !data_end {
+        return Err(bad("no data end record".into()));
+    }
+    let summary = mcap::Summary::read(bytes).map_err(|e| bad(format!("summary: {e}")))?;
+    match (&summary, footer.summary_start) {
+        (None, 0) => {}
+        (None, at) => {
+            return Err(bad(format!(
+                "the footer puts a summary at byte {at}, there is none"
+            )))
+        }
+        (Some(_), 0) => return Err(bad("a summary the footer does not point to".into())),
+        (Some(_), _) => {}
+    }
+    if let Some(summary) = &summary {
+        if let Some(st) = &summary.stats {
+            let (start, end) = span.unwrap_or((0, 0));
+            let found = [
+                ("messages", st.message_count, messages),
+                (
+                    "channels",
+                    u64::from(st.channel_count),
+                    channels.len() as u64,
+                ),
+                ("schemas", u64::from(st.schema_count), schemas.len() as u64),
+                (
+                    "metadata records",
+                    u64::from(st.metadata_count),
+                    metadata.len() as u64,
+                ),
+                ("first message time (ns)", st.message_start_time, start),
+                ("last message time (ns)", st.message_end_time, end),
+            ];
+            for (what, said, counted) in found {
+                if said != counted {
+                    return Err(bad(format!(
+                        "the statistics record says {said} {what}, the data has {counted}"
+                    )));
+                }
+            }
+        }
+        if !summary.metadata_indexes.is_empty() && summary.metadata_indexes.len() != metadata.len()
+        {
+            return Err(bad(format!(
+                "{} metadata index records for {} metadata records",
+                summary.metadata_indexes.len(),
+                metadata.len()
+            )));
+        }
+        for (k, ix) in summary.metadata_indexes.iter().enumerate() {
+            let m = mcap::read::metadata(bytes, ix)
+                .map_err(|e| bad(format!("metadata index {k} (byte {}): {e}", ix.offset)))?;
+            if m.name != ix.name || metadata.get(k) != Some(&m) {
+                return Err(bad(format!(
+                    "metadata index {k} names {:?}, the record at byte {} is {:?}",
+                    ix.name, ix.offset, m.name
+                )));
+            }
+        }
+    }
+    Ok(Structure { library, metadata })
+}
+
 impl Recording {
-    /// Reads and checks an MCAP file (magic, records, CRCs, summary).
+    /// Reads and checks an MCAP file (magic, records, CRCs, summary; see
+    /// [`check_structure`]).
     pub fn read(path: &Path) -> Result<Self> {
         let bytes = std::fs::read(path).map_err(|error| Error::Io {
             action: "cannot read",
@@ -818,23 +997,19 @@ impl Recording {
     pub fn from_bytes(bytes: &[u8]) -> Result<Self> {
         let mut channels: Vec<RecordedChannel> = Vec::new();
         let mut index: BTreeMap<u16, usize> = BTreeMap::new();
-        let mut metadata = BTreeMap::new();
-        let mut library = String::new();
         if !bytes.starts_with(mcap::MAGIC) {
             return Err(rec_error(
                 "not an MCAP file (it does not start with the MCAP magic bytes)".into(),
             ));
         }
-        let reader = mcap::read::LinearReader::new(bytes)
-            .map_err(|e| rec_error(format!("not an MCAP file: {e}")))?;
-        for record in reader {
-            let record = record.map_err(|e| rec_error(format!("malformed MCAP: {e}")))?;
-            match record {
-                mcap::records::Record::Header(h) => library = h.library,
-                mcap::records::Record::Metadata(m) if m.name == "myostim" => metadata = m.metadata,
-                _ => {}
-            }
-        }
+        let checked = check_structure(bytes)?;
+        let library = checked.library;
+        let metadata = checked
+            .metadata
+            .into_iter()
+            .find(|m| m.name == "myostim")
+            .map(|m| m.metadata)
+            .unwrap_or_default();
         for m in mcap::MessageStream::new(bytes)
             .map_err(|e| rec_error(format!("not an MCAP file: {e}")))?
         {
@@ -1013,6 +1188,41 @@ mod tests {
         assert!(ev.numbers("channel").unwrap()[0].is_nan());
         assert!(Recording::from_bytes(&bytes[..bytes.len() - 3]).is_err());
         assert!(Recording::from_bytes(b"not mcap").is_err());
+    }
+
+    #[test]
+    fn every_flipped_bit_is_refused() {
+        // Data section, summary, footer and metadata: one flipped bit anywhere in the
+        // file is refused (CRCs, lengths, magic, the summary's cross-checks).
+        let mut r = Recorder::new("test").unwrap();
+        r.set_metadata("note", "flip");
+        let a = r
+            .add_channel(
+                "/muscle/soleus/state",
+                &muscle_state_schema(&[("force_N", "force (N)")]),
+            )
+            .unwrap();
+        for i in 0..3u64 {
+            r.log(a, i * 1000, &[number(i as f64), number(2.0 * i as f64)])
+                .unwrap();
+        }
+        let bytes = r.finish_bytes().unwrap();
+        Recording::from_bytes(&bytes).unwrap();
+        let mut accepted = Vec::new();
+        for i in 0..bytes.len() {
+            let mut b = bytes.clone();
+            b[i] ^= 1 << (i % 8);
+            if Recording::from_bytes(&b).is_ok() {
+                accepted.push(i);
+            }
+        }
+        assert!(
+            accepted.is_empty(),
+            "{} of {} flips accepted, at bytes {:?}",
+            accepted.len(),
+            bytes.len(),
+            &accepted[..accepted.len().min(20)]
+        );
     }
 
     #[test]

@@ -286,14 +286,26 @@ pub fn decode(bytes: &[u8]) -> Result<(StimPattern, Option<Limits>)> {
     Ok((p, dp.limits))
 }
 
+/// Whether a pattern file's bytes are text (JSON, perhaps malformed) rather than the
+/// device form: UTF-8 without control characters other than whitespace. The device
+/// form starts with its version byte (1), a control character, so it is never text.
+fn is_text(bytes: &[u8]) -> bool {
+    std::str::from_utf8(bytes).is_ok_and(|t| {
+        !t.chars()
+            .any(|c| c.is_control() && !c.is_ascii_whitespace())
+    })
+}
+
 /// Reads a pattern file in either form: JSON (text starting with `{`) or device bytes.
+/// Text that is not a JSON object (`[…]`, an empty file, a typo before the `{`) is
+/// reported as malformed JSON, with the parser's line and column, not as device bytes.
 pub fn load_any(path: &std::path::Path) -> Result<(StimPattern, Option<Limits>)> {
     let bytes = std::fs::read(path).map_err(|error| Error::Io {
         action: "cannot read",
         path: path.to_path_buf(),
         error,
     })?;
-    let is_json = bytes.iter().find(|b| !b.is_ascii_whitespace()) == Some(&b'{');
+    let is_json = bytes.iter().find(|b| !b.is_ascii_whitespace()) == Some(&b'{') || is_text(&bytes);
     if is_json {
         let text = String::from_utf8(bytes).map_err(|_| Error::PatternSyntax {
             origin: Some(path.display().to_string()),
@@ -310,6 +322,37 @@ pub fn load_any(path: &std::path::Path) -> Result<(StimPattern, Option<Limits>)>
 mod tests {
     use super::*;
     use crate::simulate::Ramp;
+
+    #[test]
+    fn text_that_is_not_a_json_object_is_bad_json_not_a_device_form() {
+        let dir = std::env::temp_dir().join(format!("myostim-sniff-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let json = Ramp::demo().to_pattern().unwrap().to_json();
+        for (name, text) in [
+            ("array.json", "[1, 2, 3]".to_string()),
+            ("empty.json", String::new()),
+            ("typo.json", format!("x{json}")),
+            ("string.json", "\"pattern\"".to_string()),
+        ] {
+            let p = dir.join(name);
+            std::fs::write(&p, text).unwrap();
+            let e = load_any(&p).unwrap_err();
+            assert!(matches!(e, Error::PatternSyntax { .. }), "{name}: {e:?}");
+            let m = e.to_string();
+            assert!(m.contains(name) && m.contains("line 1"), "{name}: {m}");
+            assert!(!m.contains("CRC") && !m.contains("device"), "{name}: {m}");
+        }
+        // The device form is still read as such, and a corrupted one is a device error.
+        let mut bytes = encode(&Ramp::demo().to_pattern().unwrap(), None).unwrap();
+        let p = dir.join("p.bin");
+        std::fs::write(&p, &bytes).unwrap();
+        load_any(&p).unwrap();
+        let last = bytes.len() - 1;
+        bytes[last] ^= 1;
+        std::fs::write(&p, &bytes).unwrap();
+        assert!(matches!(load_any(&p).unwrap_err(), Error::Device { .. }));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 
     #[test]
     fn demo_pattern_supervised_ramps_and_balances() {

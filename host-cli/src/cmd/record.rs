@@ -1,7 +1,7 @@
 //! `myostim record info`, `myostim record convert-firmware`.
 
 use anyhow::{Context, Result};
-use myostim_host::record::{FirmwareLog, Recording};
+use myostim_host::record::Recording;
 
 use crate::cli::RecordCommand;
 
@@ -13,17 +13,9 @@ pub fn run(cmd: &RecordCommand, quiet: bool) -> Result<()> {
             pattern,
             json,
         } => {
-            let fw = FirmwareLog::read(log)?;
-            let muscles: Vec<String> = match pattern {
-                Some(p) => myostim_host::supervise::load_any(p)?
-                    .0
-                    .channels
-                    .iter()
-                    .map(|c| c.muscle.clone())
-                    .collect(),
-                None => Vec::new(),
-            };
-            let mut rec = fw.to_recorder(&muscles).map_err(|e| e.with_origin(log))?;
+            let converted = myostim_host::record::convert_firmware(log, pattern.as_deref())?;
+            let fw = converted.log;
+            let mut rec = converted.recorder;
             rec.set_metadata("firmware_log", &log.display().to_string());
             if let Some(p) = pattern {
                 rec.set_metadata("pattern", &p.display().to_string());
@@ -45,7 +37,10 @@ pub fn run(cmd: &RecordCommand, quiet: bool) -> Result<()> {
                 );
             } else if !quiet {
                 for w in &fw.warnings {
-                    eprintln!("warning: the firmware logged: {w}");
+                    eprintln!(
+                        "warning: the firmware logged: {}",
+                        myostim_host::text::printable(w)
+                    );
                 }
                 println!(
                     "{}: {} pulses, {} events on {} channels{}",
