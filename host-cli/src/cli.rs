@@ -2,7 +2,71 @@
 
 use std::path::PathBuf;
 
+use clap::builder::{RangedU64ValueParser, TypedValueParser};
 use clap::{Parser, Subcommand, ValueEnum};
+
+/// A value parser for a real number in `[min, max]` (or `(min, max]` when `min_open`),
+/// the interval its help states; NaN, ±∞ and subnormal values are refused. clap's error
+/// then names the option, the value and the interval.
+#[derive(Debug, Clone, Copy)]
+pub struct Real {
+    min: f64,
+    min_open: bool,
+    max: f64,
+}
+
+/// `[min, max]`.
+pub const fn closed(min: f64, max: f64) -> Real {
+    Real {
+        min,
+        min_open: false,
+        max,
+    }
+}
+
+/// `(min, max]`.
+pub const fn above(min: f64, max: f64) -> Real {
+    Real {
+        min,
+        min_open: true,
+        max,
+    }
+}
+
+impl TypedValueParser for Real {
+    type Value = f64;
+
+    fn parse_ref(
+        &self,
+        cmd: &clap::Command,
+        arg: Option<&clap::Arg>,
+        value: &std::ffi::OsStr,
+    ) -> Result<f64, clap::Error> {
+        let i = myostim_host::bounds::Interval {
+            min: self.min,
+            min_open: self.min_open,
+            max: self.max,
+        };
+        let text = value.to_string_lossy();
+        let x: Option<f64> = text.trim().parse().ok();
+        match x {
+            Some(x) if i.contains(x) => Ok(x),
+            _ => {
+                let name = arg.map_or_else(|| "the value".to_string(), |a| a.to_string());
+                let why = match x {
+                    Some(_) => format!("{} is outside {i}", text.trim()),
+                    None => "not a number".to_string(),
+                };
+                let mut e = clap::Error::raw(
+                    clap::error::ErrorKind::ValueValidation,
+                    format!("invalid value '{text}' for '{name}': {why}\n"),
+                );
+                e = e.with_cmd(cmd);
+                Err(e)
+            }
+        }
+    }
+}
 
 /// The exit codes, shown under every help screen.
 pub const EXIT_CODES: &str = "\
@@ -176,22 +240,22 @@ pub struct SynthesizeArgs {
     /// `weighting1` (1,1,1) / `weighting2` (1,10,10).
     #[arg(long, default_value = "weighting1")]
     pub weights: String,
-    /// Pulse-width samples per muscle.
-    #[arg(long, default_value_t = 20)]
+    /// Pulse-width samples per muscle, in [1, 500].
+    #[arg(long, default_value_t = 20, value_parser = RangedU64ValueParser::<usize>::new().range(1..=500))]
     pub samples: usize,
-    /// Movement duration (s).
-    #[arg(long, default_value_t = 5.0)]
+    /// Movement duration (s), in (0, 60].
+    #[arg(long, default_value_t = 5.0, value_parser = above(0.0, 60.0))]
     pub duration: f64,
     /// Target knee flexion (degrees) of strategies 1–3; the default model holds 39° at
     /// most, so paper 1's 30° is out of tracking's reach (strategy 3 reaches it only at
-    /// the peak of an overshoot).
-    #[arg(long, default_value_t = 45.0)]
+    /// the peak of an overshoot). In [0, 180].
+    #[arg(long, default_value_t = 45.0, value_parser = closed(0.0, 180.0))]
     pub target_deg: f64,
     /// Stimulation limits (TOML); the defaults (surface electrodes) if absent.
     #[arg(long)]
     pub limits: Option<PathBuf>,
-    /// Most solver iterations.
-    #[arg(long, default_value_t = 60)]
+    /// Most solver iterations, in [1, 10000].
+    #[arg(long, default_value_t = 60, value_parser = RangedU64ValueParser::<usize>::new().range(1..=10_000))]
     pub max_iterations: usize,
     /// Write the synthesised pattern (JSON) here.
     #[arg(long)]
@@ -251,8 +315,8 @@ pub struct SimulateArgs {
     /// The stimulation pattern (JSON file).
     #[arg(long)]
     pub pattern: PathBuf,
-    /// How long to simulate (s); the pattern must last at least this long.
-    #[arg(long)]
+    /// How long to simulate (s), in (0, 3600]; the pattern must last at least this long.
+    #[arg(long, value_parser = above(0.0, 3600.0))]
     pub duration: f64,
     /// Where to write the trajectory (written atomically).
     #[arg(long)]
@@ -260,14 +324,14 @@ pub struct SimulateArgs {
     /// Output format.
     #[arg(long, value_enum, default_value = "csv")]
     pub format: Format,
-    /// Integration step (µs).
-    #[arg(long, default_value_t = 1000)]
+    /// Integration step (µs), in [1, 20000] (and at most 10^7 rows kept).
+    #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u64).range(1..=20_000))]
     pub step_us: u64,
-    /// Keep one row every N integration steps.
-    #[arg(long, default_value_t = 1)]
+    /// Keep one row every N integration steps, N in [1, 1000000].
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1_000_000))]
     pub output_every: u32,
-    /// Initial knee flexion (degrees); default: the model's rest angle.
-    #[arg(long)]
+    /// Initial knee flexion (degrees), in [0, 180]; default: the model's rest angle.
+    #[arg(long, value_parser = closed(0.0, 180.0))]
     pub initial_angle_deg: Option<f64>,
     /// Also write the run as an MCAP recording (/knee/state, /muscle/<name>/state).
     #[arg(long, value_name = "FILE.mcap")]
@@ -309,8 +373,8 @@ pub enum PatternCommand {
         /// limit, unit).
         #[arg(long)]
         events: Option<PathBuf>,
-        /// The player's tick (µs).
-        #[arg(long, default_value_t = 1000)]
+        /// The player's tick (µs), in [1, 100000].
+        #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u32).range(1..=100_000))]
         tick_us: u32,
         /// Also write the run as an MCAP recording (/stim/pulses, /safety/events).
         #[arg(long, value_name = "FILE.mcap")]
@@ -405,17 +469,18 @@ pub struct MuscleSimulateArgs {
     /// Where to write the result (CSV, written atomically).
     #[arg(long)]
     pub out: PathBuf,
-    /// Maximal isometric force (N).
-    #[arg(long)]
+    /// Maximal isometric force (N), in [0.1, 100000].
+    #[arg(long, value_parser = closed(0.1, 1.0e5))]
     pub max_isometric_force_n: f64,
-    /// Optimal fibre length (m).
-    #[arg(long)]
+    /// Optimal fibre length (m), in [0.001, 2].
+    #[arg(long, value_parser = closed(0.001, 2.0))]
     pub optimal_fiber_length_m: f64,
-    /// Tendon slack length (m).
-    #[arg(long)]
+    /// Tendon slack length (m), in [0.001, 3].
+    #[arg(long, value_parser = closed(0.001, 3.0))]
     pub tendon_slack_length_m: f64,
-    /// Pennation angle at the optimal fibre length (rad).
-    #[arg(long, default_value_t = 0.0)]
+    /// Pennation angle at the optimal fibre length (rad), in [0, 1.5] (and at most the
+    /// maximum pennation angle).
+    #[arg(long, default_value_t = 0.0, value_parser = closed(0.0, 1.5))]
     pub pennation_angle_rad: f64,
     /// Tendon model.
     #[arg(long, value_enum, default_value = "compliant")]
@@ -427,8 +492,9 @@ pub struct MuscleSimulateArgs {
     /// flen=1.8, max_contraction_velocity=8); repeatable.
     #[arg(long = "set", value_name = "NAME=VALUE")]
     pub overrides: Vec<String>,
-    /// Largest integration substep (s).
-    #[arg(long)]
+    /// Largest integration substep (s), in [0.000001, 0.1] (and at most 10^9 substeps
+    /// over the input); default 0.0001.
+    #[arg(long, value_parser = closed(1e-6, 0.1))]
     pub max_substep_s: Option<f64>,
 }
 
@@ -458,11 +524,11 @@ pub struct DingArgs {
     /// Include fatigue (A, τ1, Km vary).
     #[arg(long)]
     pub fatigue: bool,
-    /// Simulated duration (s).
-    #[arg(long)]
+    /// Simulated duration (s), in (0, 86400] (and at most 10^7 output times).
+    #[arg(long, value_parser = above(0.0, 86_400.0))]
     pub duration_s: f64,
-    /// Output interval (s).
-    #[arg(long, default_value_t = 0.001)]
+    /// Output interval (s), in [0.000001, 1], at most the duration.
+    #[arg(long, default_value_t = 0.001, value_parser = closed(1e-6, 1.0))]
     pub dt_s: f64,
 }
 
@@ -476,48 +542,58 @@ pub struct InvertArgs {
     /// Where to write the stimulus profile (CSV, written atomically).
     #[arg(long)]
     pub out: PathBuf,
-    /// Modulate the intensity at this fixed frequency (Hz).
+    /// Modulate the intensity at this fixed frequency (Hz), in (0, 200] (and within
+    /// --limits).
     #[arg(
         long,
         conflicts_with = "intensity",
-        required_unless_present = "intensity"
+        required_unless_present = "intensity",
+        value_parser = above(0.0, 200.0)
     )]
     pub frequency_hz: Option<f64>,
-    /// Modulate the frequency at this fixed intensity (mA, or µs with --unit us).
-    #[arg(long)]
+    /// Modulate the frequency at this fixed intensity (mA, or µs with --unit us), in
+    /// (0, 420], and at most 130 mA, 420 µs and --limits.
+    #[arg(long, value_parser = above(0.0, 420.0))]
     pub intensity: Option<f64>,
-    /// The highest frequency allowed when the frequency is modulated (Hz).
-    #[arg(long, default_value_t = 100.0)]
+    /// The highest frequency allowed when the frequency is modulated (Hz), in (0, 200].
+    #[arg(long, default_value_t = 100.0, value_parser = above(0.0, 200.0))]
     pub max_frequency_hz: f64,
+    /// Stimulation limits (TOML): the profile stays within the strictest channel's
+    /// amplitude, pulse width and frequency (and always within 130 mA, 420 µs, 200 Hz);
+    /// samples held to the ceiling are flagged in the `limited` column.
+    #[arg(long)]
+    pub limits: Option<PathBuf>,
     /// The intensity's unit: amplitude (mA) or pulse width (us).
     #[arg(long, value_enum, default_value = "ma")]
     pub unit: IntensityUnit,
-    /// Recruitment threshold Uthr (mA or µs).
-    #[arg(long, default_value_t = 20.0)]
+    /// Recruitment threshold Uthr (mA or µs), in [0, 1000].
+    #[arg(long, default_value_t = 20.0, value_parser = closed(0.0, 1000.0))]
     pub threshold: f64,
-    /// Recruitment saturation Usat (mA or µs).
-    #[arg(long, default_value_t = 60.0)]
+    /// Recruitment saturation Usat (mA or µs), in (0, 1000], above the threshold; a
+    /// stimulus above the stimulator's ceiling is held to it and flagged.
+    #[arg(long, default_value_t = 60.0, value_parser = above(0.0, 1000.0))]
     pub saturation: f64,
-    /// Critical fusion frequency fCF (Hz), where Sf = 1.
-    #[arg(long, default_value_t = 30.0)]
+    /// Critical fusion frequency fCF (Hz), where Sf = 1, in (0, 500].
+    #[arg(long, default_value_t = 30.0, value_parser = above(0.0, 500.0))]
     pub fusion_frequency_hz: f64,
-    /// a2 = Fmax/F_CF (dimensionless).
-    #[arg(long, default_value_t = 2.5)]
+    /// a2 = Fmax/F_CF (dimensionless), in (1, 100].
+    #[arg(long, default_value_t = 2.5, value_parser = above(1.0, 100.0))]
     pub a2: f64,
-    /// Watanabe's R (Hz).
-    #[arg(long, default_value_t = 15.0)]
+    /// Watanabe's R (Hz), in (0, 500].
+    #[arg(long, default_value_t = 15.0, value_parser = above(0.0, 500.0))]
     pub r_hz: f64,
-    /// Excitation time constant Te (s).
-    #[arg(long, default_value_t = 0.025)]
+    /// Excitation time constant Te (s), in (0, 10].
+    #[arg(long, default_value_t = 0.025, value_parser = above(0.0, 10.0))]
     pub te_s: f64,
-    /// Activation rise time constant Trise (s).
-    #[arg(long, default_value_t = 0.015)]
+    /// Activation rise time constant Trise (s), in (0, 10].
+    #[arg(long, default_value_t = 0.015, value_parser = above(0.0, 10.0))]
     pub t_rise_s: f64,
-    /// Activation fall time constant Tfall (s).
-    #[arg(long, default_value_t = 0.050)]
+    /// Activation fall time constant Tfall (s), in (0, 10].
+    #[arg(long, default_value_t = 0.050, value_parser = above(0.0, 10.0))]
     pub t_fall_s: f64,
-    /// Half-width of the moving average applied before differentiating (samples).
-    #[arg(long, default_value_t = 0)]
+    /// Half-width of the moving average applied before differentiating (samples), in
+    /// [0, 100000].
+    #[arg(long, default_value_t = 0, value_parser = RangedU64ValueParser::<usize>::new().range(0..=100_000))]
     pub smoothing: usize,
     /// Print the reach summary as JSON on standard output.
     #[arg(long)]
@@ -598,23 +674,26 @@ pub struct SimulateProtocolArgs {
     /// Measurement noise preset.
     #[arg(long, value_enum, default_value = "none")]
     pub noise: NoisePreset,
-    /// Override the preset's goniometer noise (degrees, standard deviation).
-    #[arg(long)]
+    /// Override the preset's goniometer noise (degrees, standard deviation), in [0, 10].
+    #[arg(long, value_parser = closed(0.0, 10.0))]
     pub angle_noise_deg: Option<f64>,
-    /// Override the preset's static torque noise (N·m, standard deviation).
-    #[arg(long)]
+    /// Override the preset's static torque noise (N·m, standard deviation), in [0, 50].
+    #[arg(long, value_parser = closed(0.0, 50.0))]
     pub torque_noise_n_m: Option<f64>,
-    /// Override the preset's isometric plateau torque noise (N·m, standard deviation).
-    #[arg(long)]
+    /// Override the preset's isometric plateau torque noise (N·m, standard deviation),
+    /// in [0, 50].
+    #[arg(long, value_parser = closed(0.0, 50.0))]
     pub plateau_noise_n_m: Option<f64>,
-    /// Override the preset's length noise (m, standard deviation).
-    #[arg(long)]
+    /// Override the preset's length noise (m, standard deviation), in [0, 0.05].
+    #[arg(long, value_parser = closed(0.0, 0.05))]
     pub length_noise_m: Option<f64>,
-    /// Seed of the noise (the same seed writes the same files).
+    /// Seed of the noise (the same seed writes the same files), in
+    /// [0, 18446744073709551615].
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Fcm of the later session (dynamic_repeat.csv) as a fraction of the model's.
-    #[arg(long, default_value_t = 0.75)]
+    /// Fcm of the later session (dynamic_repeat.csv) as a fraction of the model's, in
+    /// (0, 2].
+    #[arg(long, default_value_t = 0.75, value_parser = above(0.0, 2.0))]
     pub later_fcm_factor: f64,
     /// The folder to write the trials into (created if needed).
     #[arg(long)]
@@ -665,11 +744,12 @@ pub struct CoactuateArgs {
     /// The cost.
     #[arg(long, value_enum, default_value = "cf1")]
     pub cost: CostKind,
-    /// Weight δ of the muscle term (dimensionless, 0–1; unused by cf4).
-    #[arg(long, default_value_t = 0.5)]
+    /// Weight δ of the muscle term (dimensionless; unused by cf4), in [0, 1].
+    #[arg(long, default_value_t = 0.5, value_parser = closed(0.0, 1.0))]
     pub delta: f64,
-    /// Largest orthosis torque per joint, hip,knee,ankle (N·m; 0 = no motor there).
-    #[arg(long, value_delimiter = ',', num_args = 3, default_value = "80,80,80")]
+    /// Largest orthosis torque per joint, hip,knee,ankle (N·m; 0 = no motor there), each
+    /// in [0, 10000].
+    #[arg(long, value_delimiter = ',', num_args = 3, default_value = "80,80,80", allow_negative_numbers = true, value_parser = closed(0.0, 10_000.0))]
     pub orthosis_max: Vec<f64>,
     /// Another muscles table (muscles.csv layout), e.g. the 43-muscle one.
     #[arg(long)]
@@ -687,24 +767,33 @@ pub struct CoactuateArgs {
     /// Repeat the cycle under fatigue (instead of one unfatigued cycle).
     #[arg(long, value_enum)]
     pub fatigue: Option<FatigueKind>,
-    /// Duration of the fatigue run (s).
-    #[arg(long, default_value_t = 180.0, requires = "fatigue")]
+    /// Duration of the fatigue run (s), in (0, 86400].
+    #[arg(long, default_value_t = 180.0, requires = "fatigue", value_parser = above(0.0, 86_400.0))]
     pub duration: f64,
-    /// FES: modulate the intensity at this fixed frequency (Hz) [default 30 Hz].
-    #[arg(long, conflicts_with = "intensity")]
+    /// FES: modulate the intensity at this fixed frequency (Hz), in (0, 200] (and
+    /// within --limits) [default 30 Hz].
+    #[arg(long, conflicts_with = "intensity", value_parser = above(0.0, 200.0))]
     pub frequency_hz: Option<f64>,
-    /// FES: modulate the frequency at this fixed intensity (mA).
-    #[arg(long)]
+    /// FES: modulate the frequency at this fixed intensity (mA), in (0, 130] (and
+    /// within --limits).
+    #[arg(long, value_parser = above(0.0, 130.0))]
     pub intensity: Option<f64>,
-    /// FES: the highest frequency allowed when the frequency is modulated (Hz).
-    #[arg(long, default_value_t = 100.0)]
+    /// FES: the highest frequency allowed when the frequency is modulated (Hz), in
+    /// (0, 200].
+    #[arg(long, default_value_t = 100.0, value_parser = above(0.0, 200.0))]
     pub max_frequency_hz: f64,
-    /// FES: recruitment threshold, the same for every muscle (mA).
-    #[arg(long, default_value_t = 20.0)]
+    /// FES: recruitment threshold, the same for every muscle (mA), in [0, 1000].
+    #[arg(long, default_value_t = 20.0, value_parser = closed(0.0, 1000.0))]
     pub threshold: f64,
-    /// FES: recruitment saturation, the same for every muscle (mA).
-    #[arg(long, default_value_t = 60.0)]
+    /// FES: recruitment saturation, the same for every muscle (mA), in (0, 1000]; a
+    /// profile above the stimulator's ceiling is held to it and counted.
+    #[arg(long, default_value_t = 60.0, value_parser = above(0.0, 1000.0))]
     pub saturation: f64,
+    /// FES: stimulation limits (TOML); the profiles stay within the strictest channel's
+    /// amplitude and frequency (and always within 130 mA, 200 Hz); the samples held to
+    /// the ceiling are counted per muscle (summary `fes_limited`).
+    #[arg(long)]
+    pub limits: Option<PathBuf>,
     /// Exit with code 1 (after writing the outputs) if any frame has no solution.
     #[arg(long)]
     pub fail_on_infeasible: bool,

@@ -484,18 +484,27 @@ fn zero_step_is_refused() {
     let out = scratch.out("x.csv");
     let mut args = sim_args("default", PATTERN, s(&out));
     args.extend(["--step-us", "0"]);
-    assert_fails(&scratch, &args, 1, &["step 0 µs", "[1, "]);
+    assert_fails(
+        &scratch,
+        &args,
+        2,
+        &["'--step-us <STEP_US>'", "0 is not in 1..=20000"],
+    );
 }
 
 #[test]
 fn bad_settings_are_refused() {
     let scratch = Scratch::new("cli", "bad_settings");
     let out = scratch.out("x.csv");
+    // Out of their ranges: usage errors naming the option and the range.
     let cases: [(&[&str], &str); 4] = [
-        (&["--output-every", "0"], "output_every"),
-        (&["--initial-angle-deg", "nan"], "initial angle"),
-        (&["--duration=-1"], "duration -1 s"),
-        (&["--duration", "inf"], "duration inf s"),
+        (&["--output-every", "0"], "'--output-every <OUTPUT_EVERY>'"),
+        (
+            &["--initial-angle-deg", "nan"],
+            "'--initial-angle-deg <INITIAL_ANGLE_DEG>': nan is outside [0, 180]",
+        ),
+        (&["--duration=-1"], "-1 is outside (0, 3600]"),
+        (&["--duration", "inf"], "inf is outside (0, 3600]"),
     ];
     for (extra, needle) in cases {
         let mut args = vec!["simulate", "--pattern", PATTERN, "--out", s(&out)];
@@ -503,7 +512,7 @@ fn bad_settings_are_refused() {
             args.extend(["--duration", "5"]);
         }
         args.extend(extra);
-        assert_fails(&scratch, &args, 1, &[needle]);
+        assert_fails(&scratch, &args, 2, &[needle]);
     }
 }
 
@@ -565,10 +574,16 @@ fn failed_run_leaves_an_existing_output_unchanged() {
     step_args.extend(["--step-us", "0"]);
     let mut json_args = sim_args("default", s(&bad_pattern), s(&out));
     json_args.extend(["--format", "json"]);
-    for args in [pattern_args, model_args, step_args, json_args] {
+    for (args, code) in [
+        (pattern_args, 1),
+        (model_args, 1),
+        (step_args, 2),
+        (json_args, 1),
+    ] {
         let r = run(&args);
-        assert_eq!(r.code, Some(1), "{args:?}: {r:#?}");
-        assert!(r.stderr.starts_with("Error: "), "{}", r.stderr);
+        assert_eq!(r.code, Some(code), "{args:?}: {r:#?}");
+        let start = if code == 1 { "Error: " } else { "error: " };
+        assert!(r.stderr.starts_with(start), "{}", r.stderr);
         assert!(!r.stderr.contains("panicked"), "{}", r.stderr);
         assert_eq!(
             fs::read_to_string(&out).unwrap(),

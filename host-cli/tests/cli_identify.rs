@@ -213,8 +213,9 @@ fn bad_data_exit_1_naming_the_problem_and_write_nothing() {
         "--out",
         s(&dir.join("p2")),
     ]);
-    assert_eq!(o.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("--angle-noise-deg -1"));
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr)
+        .contains("'--angle-noise-deg <ANGLE_NOISE_DEG>': -1 is outside [0, 10]"));
     assert!(!dir.join("p2").exists());
     fs::remove_dir_all(&dir).unwrap();
 }

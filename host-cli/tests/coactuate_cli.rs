@@ -189,8 +189,10 @@ fn bad_input_exits_1_and_writes_nothing() {
         "--out",
         s(&out),
     ]);
-    assert_eq!(o.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("delta = 2 is outside [0, 1]"));
+    // Out of its range: a usage error naming the option and the range.
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr)
+        .contains("invalid value '2' for '--delta <DELTA>': 2 is outside [0, 1]"));
     assert!(!out.exists());
     let o = run(&[
         "coactuate",

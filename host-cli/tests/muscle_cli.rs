@@ -215,10 +215,19 @@ fn invert_reports_unreachable_samples() {
     let (header, rows) = read_csv(&out);
     assert_eq!(
         header,
-        ["t_s", "activation", "excitation", "amplitude_mA", "reach"]
+        [
+            "t_s",
+            "activation",
+            "excitation",
+            "amplitude_mA",
+            "reach",
+            "limited"
+        ]
     );
     assert!((rows[100][3] - 32.0).abs() < 1e-9 && rows[100][4] == 0.0);
     assert!(rows[800][3] == 60.0 && rows[800][4] == 1.0);
+    // 60 mA is below the 130 mA ceiling: nothing held to it.
+    assert!(rows.iter().all(|r| r[5] == 0.0));
     // Non-uniform sampling is refused and nothing is written.
     fs::write(&inp, "t_s,activation\n0,0.1\n0.001,0.1\n0.003,0.1\n").unwrap();
     let out2 = d.join("stim2.csv");

@@ -126,6 +126,7 @@ fn coactuate<'py>(
             },
         },
         smoothing_half_width: 0,
+        limits: None,
     };
     let out = PyDict::new(py);
     out.set_item(

@@ -168,24 +168,24 @@ impl<T: Real> ThelenParams<T> {
             g,
             "max_isometric_force_N",
             self.max_isometric_force,
-            0.0,
-            true,
+            0.1,
+            false,
             1.0e5,
         )?;
         check_range(
             g,
             "optimal_fiber_length_m",
             self.optimal_fiber_length,
-            0.0,
-            true,
+            0.001,
+            false,
             2.0,
         )?;
         check_range(
             g,
             "tendon_slack_length_m",
             self.tendon_slack_length,
-            0.0,
-            true,
+            0.001,
+            false,
             3.0,
         )?;
         check_range(

@@ -115,6 +115,13 @@ impl core::error::Error for ParamError {}
 impl core::fmt::Display for ParamError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         let open = if self.min_exclusive { '(' } else { '[' };
+        if is_subnormal(self.value) {
+            return write!(
+                f,
+                "{}.{} = {:e} is subnormal (of magnitude below {:e}), not a physical value; the allowed range is {}{}, {}]",
+                self.group, self.field, self.value, f64::MIN_POSITIVE, open, self.min, self.max
+            );
+        }
         write!(
             f,
             "{}.{} = {} is outside the allowed range {}{}, {}]",
@@ -123,7 +130,14 @@ impl core::fmt::Display for ParamError {
     }
 }
 
-/// Checks `value` against `[min, max]` (or `(min, max]`), NaN failing.
+/// Whether `v` is a subnormal f64 (non-zero, of magnitude below `f64::MIN_POSITIVE`).
+fn is_subnormal(v: f64) -> bool {
+    v != 0.0 && v.is_finite() && !v.is_normal()
+}
+
+/// Checks `value` against `[min, max]` (or `(min, max]`), NaN failing; a subnormal
+/// value (e.g. 1e-320 for a time constant that must be positive) fails too: no
+/// parameter has a physical meaning there, and dividing by it overflows.
 pub(crate) fn check_range<T: Real>(
     group: &'static str,
     field: &'static str,
@@ -134,7 +148,7 @@ pub(crate) fn check_range<T: Real>(
 ) -> Result<(), ParamError> {
     let v = value.to_f64();
     let above_min = if min_exclusive { v > min } else { v >= min };
-    if v.is_finite() && above_min && v <= max {
+    if v.is_finite() && above_min && v <= max && !is_subnormal(v) {
         Ok(())
     } else {
         Err(ParamError {
@@ -334,6 +348,32 @@ pub fn derivatives<T: Real>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn subnormal_parameters_and_unphysical_lengths_are_refused() {
+        // tau_c = 1e-320 is in (0, 10] but subnormal.
+        let mut d = crate::ding::DingParams::<f64>::ding2003();
+        d.tau_c = 1e-320;
+        let e = d.validate().unwrap_err().to_string();
+        assert!(e.contains("tau_c_s = 1e-320 is subnormal"), "{e}");
+        d.tau_c = f64::MIN_POSITIVE;
+        d.validate().unwrap();
+        let e = check_range("g", "x_s", -1e-320, 0.0, false, 1.0)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("subnormal"), "{e}");
+        check_range("g", "x_s", 0.0, 0.0, false, 1.0).unwrap();
+        // Thelen: an optimal fibre length of 1e-320 m (it gave 20.7 kN from F0 = 1 kN).
+        let p = crate::hill::ThelenParams::<f64>::new(1000.0, 1e-320, 0.2, 0.0);
+        let e = p.validate().unwrap_err().to_string();
+        assert!(e.contains("optimal_fiber_length_m"), "{e}");
+        let p = crate::hill::ThelenParams::<f64>::new(1000.0, 0.0005, 0.2, 0.0);
+        let e = p.validate().unwrap_err().to_string();
+        assert!(e.contains("[0.001, 2]"), "{e}");
+        crate::hill::ThelenParams::<f64>::new(1000.0, 0.1, 0.2, 0.0)
+            .validate()
+            .unwrap();
+    }
 
     #[test]
     fn recruitment_at_inflexion_and_limits() {

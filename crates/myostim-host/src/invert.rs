@@ -13,6 +13,9 @@ use myostim_core::inversion::{
     ReachSummary,
 };
 
+use myostim_core::safety::{ChannelLimits, Limits};
+use myostim_core::units::{DEVICE_MAX_CURRENT_MA, FREQUENCY_CEILING_HZ, PULSE_WIDTH_CEILING_US};
+
 use crate::csvtable::{write_columns, CsvTable};
 use crate::{Error, Result};
 
@@ -66,14 +69,158 @@ pub struct Inversion {
     pub reach: Vec<Reach>,
     /// Counts and the first unreachable sample.
     pub summary: ReachSummary,
+    /// Whether each sample's stimulus was lowered to the ceiling ([`Inversion::limit`]).
+    pub limited: Vec<bool>,
+    /// The ceiling the stimulus was held to (mA, µs or Hz; ∞ until [`Inversion::limit`]).
+    pub ceiling: f64,
+}
+
+/// What a profile's stimulus is, for its ceiling.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StimulusKind {
+    /// Amplitude (mA).
+    AmplitudeMa,
+    /// Pulse width (µs).
+    PulseWidthUs,
+    /// Frequency (Hz).
+    FrequencyHz,
+}
+
+impl StimulusKind {
+    /// The stimulus of `modulation`: the intensity (`pulse_width`: in µs, else mA) at a
+    /// fixed frequency, or the frequency at a fixed intensity.
+    pub fn of(modulation: &Modulation<f64>, pulse_width: bool) -> Self {
+        match (modulation, pulse_width) {
+            (Modulation::Frequency { .. }, _) => StimulusKind::FrequencyHz,
+            (Modulation::Intensity { .. }, true) => StimulusKind::PulseWidthUs,
+            (Modulation::Intensity { .. }, false) => StimulusKind::AmplitudeMa,
+        }
+    }
+
+    /// The unit's name.
+    pub fn unit(self) -> &'static str {
+        match self {
+            StimulusKind::AmplitudeMa => "mA",
+            StimulusKind::PulseWidthUs => "µs",
+            StimulusKind::FrequencyHz => "Hz",
+        }
+    }
+
+    /// The most a stimulator may be asked for: the code's ceiling (130 mA, 420 µs,
+    /// 200 Hz), lowered by `limits` if given (the strictest of its channels in use).
+    pub fn ceiling(self, limits: Option<&Limits>) -> f64 {
+        let channels = limits.map_or(&[][..], |l| {
+            &l.channels[..usize::from(l.channel_count).min(l.channels.len())]
+        });
+        let strictest =
+            |f: fn(&ChannelLimits) -> f64| channels.iter().map(f).fold(f64::INFINITY, f64::min);
+        match self {
+            StimulusKind::AmplitudeMa => {
+                DEVICE_MAX_CURRENT_MA.min(strictest(|c| f64::from(c.max_amplitude_ua) / 1000.0))
+            }
+            StimulusKind::PulseWidthUs => {
+                PULSE_WIDTH_CEILING_US.min(strictest(|c| f64::from(c.max_phase_width_us)))
+            }
+            StimulusKind::FrequencyHz => {
+                FREQUENCY_CEILING_HZ.min(strictest(|c| f64::from(c.max_frequency_mhz) / 1000.0))
+            }
+        }
+    }
+}
+
+/// The ceilings of a profile under `modulation` (`pulse_width`: intensities in µs, else
+/// mA): the stimulus's ceiling ([`StimulusKind::ceiling`]), after checking that the
+/// fixed frequency or intensity is itself within its ceiling (an error naming it and the
+/// ceiling otherwise).
+pub fn profile_ceiling(
+    modulation: &Modulation<f64>,
+    pulse_width: bool,
+    limits: Option<&Limits>,
+) -> Result<f64> {
+    let intensity_kind = if pulse_width {
+        StimulusKind::PulseWidthUs
+    } else {
+        StimulusKind::AmplitudeMa
+    };
+    let over = |what: &str, v: f64, kind: StimulusKind| -> Result<()> {
+        let c = kind.ceiling(limits);
+        if v.is_finite() && v > 0.0 && v <= c {
+            Ok(())
+        } else {
+            Err(Error::Inversion(format!(
+                "{what} = {v} {u} is outside (0, {c}] {u} (the stimulator's ceiling{})",
+                if limits.is_some() {
+                    " and the limits"
+                } else {
+                    ""
+                },
+                u = kind.unit()
+            )))
+        }
+    };
+    match *modulation {
+        Modulation::Intensity { frequency_hz } => {
+            over(
+                "the fixed frequency",
+                frequency_hz,
+                StimulusKind::FrequencyHz,
+            )?;
+        }
+        Modulation::Frequency {
+            intensity,
+            max_frequency_hz,
+        } => {
+            over("the fixed intensity", intensity, intensity_kind)?;
+            over(
+                "the highest frequency",
+                max_frequency_hz,
+                StimulusKind::FrequencyHz,
+            )?;
+        }
+    }
+    Ok(StimulusKind::of(modulation, pulse_width).ceiling(limits))
+}
+
+/// Lowers every stimulus above `ceiling` to it; returns how many were (each is flagged
+/// in `limited`, and counted as unreachable in the summary's first unreachable sample).
+pub fn limit_stimulus(stimulus: &mut [f64], limited: &mut [bool], ceiling: f64) -> usize {
+    let mut n = 0;
+    for (s, l) in stimulus.iter_mut().zip(limited.iter_mut()) {
+        if *s > ceiling {
+            *s = ceiling;
+            *l = true;
+            n += 1;
+        }
+    }
+    n
+}
+
+impl Inversion {
+    /// Holds the stimulus to `ceiling` (see [`limit_stimulus`]); returns how many
+    /// samples were lowered.
+    pub fn limit(&mut self, ceiling: f64) -> usize {
+        self.ceiling = ceiling;
+        limit_stimulus(&mut self.stimulus, &mut self.limited, ceiling)
+    }
+
+    /// How many samples were lowered to the ceiling.
+    pub fn limited_count(&self) -> usize {
+        self.limited.iter().filter(|l| **l).count()
+    }
 }
 
 impl Inversion {
     /// Writes the result as CSV; `stimulus_name` is the stimulus column's name
     /// (`amplitude_mA`, `pulse_width_us` or `frequency_Hz`); the `reach` column holds
-    /// [`reach_code`].
+    /// [`reach_code`], the `limited` column 1 where the stimulus was lowered to the
+    /// ceiling ([`Inversion::limit`]), else 0.
     pub fn write_csv(&self, w: &mut dyn Write, stimulus_name: &str) -> std::io::Result<()> {
         let codes: Vec<f64> = self.reach.iter().map(|r| reach_code(*r)).collect();
+        let limited: Vec<f64> = self
+            .limited
+            .iter()
+            .map(|&l| f64::from(u8::from(l)))
+            .collect();
         write_columns(
             w,
             &[
@@ -82,6 +229,7 @@ impl Inversion {
                 ("excitation", &self.excitation),
                 (stimulus_name, &self.stimulus),
                 ("reach", &codes),
+                ("limited", &limited),
             ],
         )
     }
@@ -159,6 +307,8 @@ pub fn invert_activation(
         stimulus,
         reach,
         summary,
+        limited: vec![false; n],
+        ceiling: f64::INFINITY,
     })
 }
 

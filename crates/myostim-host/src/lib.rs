@@ -23,10 +23,12 @@
 //!   activation → excitation → stimulus, and paper 2's activation scaling fit;
 //!   [`csvtable`]: the numeric CSV tables they read and write.
 //! * [`coactuation`]: hybrid-orthosis co-actuation (paper 3, M7) on Clarabel.
+//! * [`bounds`]: the ranges of settings and the most work and memory a run may take.
 //! * [`text`]: text from inputs made safe to show on a terminal and in SVG (control and
 //!   bidirectional-override characters escaped).
 #![deny(missing_docs)]
 
+pub mod bounds;
 pub mod coactuation;
 pub mod csvtable;
 pub mod dual;

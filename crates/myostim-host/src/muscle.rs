@@ -12,6 +12,7 @@ use myostim_core::ding::{DingModel, DingParams, DingPulse, DingSimulator};
 use myostim_core::hill::{Drive, HillInput, HillStats, Tendon, ThelenParams, ThelenSimulator};
 use myostim_core::units::{Current, PulseWidth};
 
+use crate::bounds::Interval;
 use crate::csvtable::{write_columns, CsvTable};
 use crate::{Error, Result};
 
@@ -241,9 +242,15 @@ pub fn thelen_simulate(
     )
     .map_err(muscle_err)?;
     if let Some(h) = options.max_substep_s {
-        if !(h.is_finite() && h > 0.0) {
+        MAX_SUBSTEP_S
+            .check("max_substep_s", "s", h)
+            .map_err(|e| Error::Muscle(e.to_string().replace("simulation: ", "")))?;
+        let span = t_s[t_s.len() - 1] - t_s[0];
+        let steps = span / h;
+        if !(steps <= crate::bounds::MAX_STEPS as f64) {
             return Err(Error::Muscle(format!(
-                "max_substep_s = {h} must be positive and finite"
+                "max_substep_s = {h} s over the input's {span} s is {steps:e} substeps, above the maximum of {} (a longer substep)",
+                crate::bounds::MAX_STEPS
             )));
         }
         sim.set_max_substep(h);
@@ -351,6 +358,40 @@ pub struct DingRun {
     pub km: Vec<f64>,
 }
 
+/// The range of the Thelen integrator's largest substep (s).
+pub const MAX_SUBSTEP_S: Interval = Interval::closed(1e-6, 0.1);
+
+/// The range of a Ding run's duration (s): up to a day.
+pub const DING_DURATION_S: Interval = Interval::above(0.0, 86_400.0);
+
+/// The range of a Ding run's output interval (s).
+pub const DING_DT_S: Interval = Interval::closed(1e-6, 1.0);
+
+/// The output times of a Ding run, `0, dt, 2·dt, …` up to `duration_s` (s): both in
+/// their ranges ([`DING_DURATION_S`], [`DING_DT_S`]), `dt_s` at most the duration, and
+/// at most [`crate::bounds::MAX_SAMPLES`] times, checked before anything is allocated.
+pub fn ding_grid(duration_s: f64, dt_s: f64) -> Result<Vec<f64>> {
+    let m = |e: Error| Error::Muscle(e.to_string().replace("simulation: ", ""));
+    DING_DURATION_S
+        .check("duration_s", "s", duration_s)
+        .map_err(m)?;
+    DING_DT_S.check("dt_s", "s", dt_s).map_err(m)?;
+    if dt_s > duration_s {
+        return Err(Error::Muscle(format!(
+            "dt_s = {dt_s} s is longer than duration_s = {duration_s} s"
+        )));
+    }
+    let n = crate::bounds::grid_len(
+        "duration_s",
+        duration_s,
+        "dt_s",
+        dt_s,
+        crate::bounds::MAX_SAMPLES,
+    )
+    .map_err(m)?;
+    Ok((0..n).map(|k| k as f64 * dt_s).collect())
+}
+
 /// Simulates a Ding-family model (cocofest's constants) under pulses at `pulse_times_s`
 /// (s, non-decreasing, ≥ 0) and returns the states at `t_eval_s` (s, non-decreasing).
 /// Ding 2007 needs `pulse_widths_us` (µs, one per pulse), Hmed 2018 `intensities_ma`
@@ -410,6 +451,21 @@ pub fn ding_force(
     };
     check_sorted("pulse_times_s", pulse_times_s)?;
     check_sorted("t_eval_s", t_eval_s)?;
+    if t_eval_s.len() as u64 > crate::bounds::MAX_SAMPLES {
+        return Err(Error::Muscle(format!(
+            "t_eval_s has {} times, above the maximum of {}",
+            t_eval_s.len(),
+            crate::bounds::MAX_SAMPLES
+        )));
+    }
+    if let Some(&end) = t_eval_s.last() {
+        if end > DING_DURATION_S.max {
+            return Err(Error::Muscle(format!(
+                "t_eval_s ends at {end} s, beyond the longest run of {} s",
+                DING_DURATION_S.max
+            )));
+        }
+    }
     let params = DingParams::of(model).with_fatigue(fatigue);
     let err = |e: myostim_core::ding::DingError| Error::Muscle(e.to_string());
     let mut sim = DingSimulator::new(&params).map_err(err)?;

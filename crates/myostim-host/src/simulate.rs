@@ -6,6 +6,7 @@ use myostim_core::knee::{self, KneeOutput, KneeParams, MuscleInputs, SimConfig, 
 use myostim_core::units::Micros;
 use myostim_core::Real;
 
+use crate::bounds::Interval;
 use crate::pattern::StimPattern;
 use crate::{Error, Result};
 
@@ -246,14 +247,27 @@ pub fn knee_inputs(pattern: &StimPattern) -> Result<MuscleInputs> {
     })
 }
 
+/// The range of a knee simulation's duration (s): up to an hour.
+pub const DURATION_S: Interval = Interval::above(0.0, 3600.0);
+
+/// The range of a knee simulation's initial flexion (deg): the model's rest-angle range,
+/// 0° (full extension) to 180°.
+pub const INITIAL_ANGLE_DEG: Interval = Interval::closed(0.0, 180.0);
+
 /// Simulates the knee model in the float type `T` (`f64` on the host, `f32` as on the
 /// MCU) for `duration_s` seconds under `pattern`.
+///
+/// `duration_s` is in [`DURATION_S`], `step_us` in [1, [`knee::MAX_STEP_US`]] µs, the
+/// initial angle in [`INITIAL_ANGLE_DEG`] (the range of the model's rest angle), and
+/// the run keeps at most [`crate::bounds::MAX_SAMPLES`] rows: each checked before
+/// anything is allocated.
 pub fn simulate_knee_in<T: Real>(
     params: &KneeParams<f64>,
     pattern: &StimPattern,
     duration_s: f64,
     options: &SimOptions,
 ) -> Result<Trajectory> {
+    DURATION_S.check("duration_s", "s", duration_s)?;
     let duration = match Micros::from_seconds(duration_s) {
         Some(d) if d.0 > 0 => d,
         _ => {
@@ -264,6 +278,25 @@ pub fn simulate_knee_in<T: Real>(
     };
     if options.output_every == 0 {
         return Err(Error::Settings("output_every must be at least 1".into()));
+    }
+    if !(1..=knee::MAX_STEP_US).contains(&options.step_us) {
+        return Err(Error::Settings(format!(
+            "step_us = {} is outside [1, {}] µs",
+            options.step_us,
+            knee::MAX_STEP_US
+        )));
+    }
+    let rows = (duration.0 / options.step_us) / u64::from(options.output_every) + 2;
+    if rows > crate::bounds::MAX_SAMPLES {
+        return Err(Error::Settings(format!(
+            "duration_s = {duration_s} with step_us = {} and output_every = {} makes {rows} rows, above the maximum of {}",
+            options.step_us,
+            options.output_every,
+            crate::bounds::MAX_SAMPLES
+        )));
+    }
+    if let Some(a) = options.initial_angle_deg {
+        INITIAL_ANGLE_DEG.check("initial_angle_deg", "deg", a)?;
     }
     let inputs = knee_inputs(pattern)?;
     let params_t: KneeParams<T> = params.cast();
@@ -279,7 +312,6 @@ pub fn simulate_knee_in<T: Real>(
         initial_angle,
         initial_velocity: T::zero(),
     };
-    let rows = (duration.0 / options.step_us.max(1)) / u64::from(options.output_every) + 2;
     let mut traj = Trajectory::default();
     traj.t_s.reserve(rows as usize);
     let stats = pattern

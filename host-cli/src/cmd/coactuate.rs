@@ -65,6 +65,10 @@ pub fn run(args: &CoactuateArgs, quiet: bool) -> Result<()> {
         recruitment: Vec::new(),
         modulation,
         smoothing_half_width: 0,
+        limits: match &args.limits {
+            Some(p) => Some(myostim_host::limits::load(Some(p))?),
+            None => None,
+        },
     };
     model
         .validate()
@@ -72,10 +76,12 @@ pub fn run(args: &CoactuateArgs, quiet: bool) -> Result<()> {
     let cap = capacity(&data);
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create the output directory {}", args.out.display()))?;
+    let fes_limited;
     let (summary, unsolved, frames) = match args.fatigue {
         None => {
             let r = solve_cycle(&data, &cap, &opts)?;
             let fes = fes_profiles(&r.muscles, &r.t_s, &r.activation, &fes_opts)?;
+            fes_limited = Some(Limited::of(&fes));
             let recording = match &args.record {
                 Some(path) => Some((
                     path,
@@ -123,6 +129,7 @@ pub fn run(args: &CoactuateArgs, quiet: bool) -> Result<()> {
                 },
             )?;
             let fes = fes_profiles(&run.muscles, &run.t_s, &run.activation, &fes_opts)?;
+            fes_limited = Some(Limited::of(&fes));
             let recording = match &args.record {
                 Some(path) => {
                     // The net moments of each global frame: its cycle's frame.
@@ -163,6 +170,9 @@ pub fn run(args: &CoactuateArgs, quiet: bool) -> Result<()> {
             (fatigue_summary(&run, &opts), unsolved, run.status.len())
         }
     };
+    if let Some(fes) = &fes_limited {
+        warn_limited(fes);
+    }
     if args.json {
         println!("{summary}");
     } else if !quiet {
@@ -199,4 +209,41 @@ fn recording(series: &CoactuationSeries<'_>) -> myostim_host::Result<Vec<u8>> {
     let mut rec = Recorder::new("coactuate")?;
     record_coactuation(&mut rec, series)?;
     rec.finish_bytes()
+}
+
+/// The FES samples held to the ceiling, for the warning.
+struct Limited {
+    counts: Vec<(String, usize)>,
+    ceiling: f64,
+    unit: &'static str,
+}
+
+impl Limited {
+    fn of(f: &myostim_host::coactuation::fes::FesProfiles) -> Self {
+        Limited {
+            counts: f
+                .muscles
+                .iter()
+                .cloned()
+                .zip(f.limited.iter().copied())
+                .filter(|(_, n)| *n > 0)
+                .collect(),
+            ceiling: f.ceiling,
+            unit: f.unit,
+        }
+    }
+}
+
+fn warn_limited(l: &Limited) {
+    if l.counts.is_empty() {
+        return;
+    }
+    let total: usize = l.counts.iter().map(|(_, n)| n).sum();
+    let each: Vec<String> = l.counts.iter().map(|(m, n)| format!("{m} {n}")).collect();
+    eprintln!(
+        "warning: {total} FES sample(s) asked for more than {} {} and were held to it (per muscle: {}; summary 'fes_limited')",
+        l.ceiling,
+        l.unit,
+        myostim_host::text::printable(&each.join(", "))
+    );
 }

@@ -3,7 +3,7 @@
 use anyhow::{Context, Result};
 use myostim_core::inversion::Modulation;
 use myostim_host::csvtable::CsvTable;
-use myostim_host::invert::{hammerstein, invert_table};
+use myostim_host::invert::{hammerstein, invert_table, profile_ceiling, StimulusKind};
 
 use crate::cli::{IntensityUnit, InvertArgs};
 
@@ -36,9 +36,21 @@ pub fn run(args: &InvertArgs, quiet: bool) -> Result<()> {
         // clap requires one of them.
         (None, None) => anyhow::bail!("give --frequency-hz or --intensity"),
     };
+    let limits = match &args.limits {
+        Some(p) => Some(myostim_host::limits::load(Some(p))?),
+        None => None,
+    };
+    let ceiling = profile_ceiling(&modulation, args.unit == IntensityUnit::Us, limits.as_ref())?;
     let table = CsvTable::load(&args.input)?;
-    let inv = invert_table(&model, modulation, &table, args.smoothing)
+    let mut inv = invert_table(&model, modulation, &table, args.smoothing)
         .with_context(|| format!("input {}", args.input.display()))?;
+    let limited = inv.limit(ceiling);
+    let unit = StimulusKind::of(&modulation, args.unit == IntensityUnit::Us).unit();
+    if limited > 0 && !quiet {
+        eprintln!(
+            "warning: {limited} sample(s) asked for more than {ceiling} {unit} and were held to it (column 'limited')"
+        );
+    }
     myostim_host::io::write_atomic(&args.out, |w| inv.write_csv(w, name))?;
     let s = inv.summary;
     if args.json {
@@ -47,6 +59,8 @@ pub fn run(args: &InvertArgs, quiet: bool) -> Result<()> {
             "reached": s.reached,
             "below_zero": s.below_zero,
             "above_saturation": s.above_saturation,
+            "limited": limited,
+            "ceiling": ceiling,
             "first_unreachable_t_s": s.first_unreachable.and_then(|i| inv.t_s.get(i)),
         });
         println!("{v}");

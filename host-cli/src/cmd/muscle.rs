@@ -4,7 +4,9 @@ use anyhow::{Context, Result};
 use myostim_core::ding::DingModel;
 use myostim_core::hill::{Drive, Tendon};
 use myostim_host::csvtable::{write_columns, CsvTable};
-use myostim_host::muscle::{ding_force, thelen_params, thelen_simulate_table, ThelenOptions};
+use myostim_host::muscle::{
+    ding_force, ding_grid, thelen_params, thelen_simulate_table, ThelenOptions,
+};
 use myostim_host::Error;
 
 use crate::cli::{DingArgs, DingKind, DriveKind, MuscleCommand, MuscleSimulateArgs, TendonKind};
@@ -78,20 +80,6 @@ fn simulate(args: &MuscleSimulateArgs, quiet: bool) -> Result<()> {
 }
 
 fn ding(args: &DingArgs, quiet: bool) -> Result<()> {
-    if !(args.duration_s.is_finite() && args.duration_s > 0.0) {
-        return Err(Error::Muscle(format!(
-            "--duration-s {} must be positive and finite",
-            args.duration_s
-        ))
-        .into());
-    }
-    if !(args.dt_s.is_finite() && args.dt_s > 0.0 && args.dt_s <= args.duration_s) {
-        return Err(Error::Muscle(format!(
-            "--dt-s {} must be positive, finite and at most the duration",
-            args.dt_s
-        ))
-        .into());
-    }
     let model = match args.model {
         DingKind::Ding2003 => DingModel::Ding2003,
         DingKind::Ding2007 => DingModel::Ding2007,
@@ -107,8 +95,7 @@ fn ding(args: &DingArgs, quiet: bool) -> Result<()> {
         DingModel::Hmed2018 => Some(table.require("intensity_mA")?),
         _ => None,
     };
-    let n = (args.duration_s / args.dt_s).round() as usize;
-    let t_eval: Vec<f64> = (0..=n).map(|k| k as f64 * args.dt_s).collect();
+    let t_eval = ding_grid(args.duration_s, args.dt_s)?;
     let run = ding_force(model, args.fatigue, times, &t_eval, pw, ma)
         .with_context(|| format!("pulses {}", args.pulses.display()))?;
     myostim_host::io::write_atomic(&args.out, |w| {

@@ -7,12 +7,15 @@
 //! recruitment threshold and saturation may differ per muscle (default: the same for
 //! all, as in paper 3). Frames without a solution have no activation: for the
 //! inversion they are filled by linear interpolation between the nearest solved frames
-//! (the nearest one at the ends) and listed in [`FesProfiles::filled_frames`].
+//! (the nearest one at the ends) and listed in [`FesProfiles::filled_frames`]. Every
+//! stimulus is held to the stimulator's ceiling (130 mA, 200 Hz), lowered by the limits
+//! given ([`FesOptions::limits`]); the samples held are counted per muscle
+//! ([`FesProfiles::limited`]).
 
 use myostim_core::activation::{Hammerstein, Recruitment};
 use myostim_core::inversion::{Modulation, ReachSummary};
 
-use crate::invert::{invert_activation, reach_code};
+use crate::invert::{invert_activation, profile_ceiling, reach_code};
 use crate::{Error, Result};
 
 /// Settings of the FES inversion.
@@ -27,6 +30,9 @@ pub struct FesOptions {
     pub modulation: Modulation<f64>,
     /// Moving-average half-width before differentiating (samples).
     pub smoothing_half_width: usize,
+    /// Stimulation limits the profiles must stay within, besides the code's ceilings
+    /// (130 mA, 200 Hz); the strictest channel in use applies to every muscle.
+    pub limits: Option<myostim_core::safety::Limits>,
 }
 
 impl Default for FesOptions {
@@ -37,6 +43,7 @@ impl Default for FesOptions {
             recruitment: Vec::new(),
             modulation: Modulation::Intensity { frequency_hz: 30.0 },
             smoothing_half_width: 0,
+            limits: None,
         }
     }
 }
@@ -68,6 +75,11 @@ pub struct FesProfiles {
     pub reach: Vec<Vec<f64>>,
     /// Counts per muscle.
     pub summary: Vec<ReachSummary>,
+    /// Per muscle, the samples whose stimulus was lowered to [`FesProfiles::ceiling`].
+    pub limited: Vec<usize>,
+    /// The ceiling every stimulus is held to (mA or Hz): the code's (130 mA, 200 Hz),
+    /// lowered by [`FesOptions::limits`].
+    pub ceiling: f64,
     /// Frames filled by interpolation (no solution there).
     pub filled_frames: Vec<usize>,
     /// `mA` or `Hz`.
@@ -130,6 +142,7 @@ pub fn fes_profiles(
             t_s[k + 1] - t_s[k]
         )));
     }
+    let ceiling = profile_ceiling(&opts.modulation, false, opts.limits.as_ref())?;
     let grid: Vec<f64> = (0..n).map(|i| t_s[0] + i as f64 * dt).collect();
     let filled_frames: Vec<usize> = (0..t_s.len())
         .filter(|&i| activation.iter().any(|a| !a[i].is_finite()))
@@ -141,6 +154,8 @@ pub fn fes_profiles(
         excitation: Vec::with_capacity(muscles.len()),
         reach: Vec::with_capacity(muscles.len()),
         summary: Vec::with_capacity(muscles.len()),
+        limited: Vec::with_capacity(muscles.len()),
+        ceiling,
         filled_frames,
         unit: opts.stimulus_unit(),
     };
@@ -157,7 +172,7 @@ pub fn fes_profiles(
                 "muscle '{name}' has no solved frame, so no activation history to invert"
             ))
         })?;
-        let inv = invert_activation(
+        let mut inv = invert_activation(
             &model,
             opts.modulation,
             &grid,
@@ -165,6 +180,7 @@ pub fn fes_profiles(
             opts.smoothing_half_width,
         )
         .map_err(|e| Error::Inversion(format!("muscle '{name}': {e}")))?;
+        out.limited.push(inv.limit(ceiling));
         out.reach
             .push(inv.reach.iter().map(|r| reach_code(*r)).collect());
         out.stimulus.push(inv.stimulus);

@@ -117,6 +117,7 @@ pub fn cycle_summary(
                 v["fes_peak"] = json!(finite_max(f.stimulus[j].iter().copied()));
                 v["fes_below_zero"] = json!(s.below_zero);
                 v["fes_above_saturation"] = json!(s.above_saturation);
+                v["fes_limited"] = json!(f.limited.get(j));
             }
             v
         })
@@ -134,6 +135,7 @@ pub fn cycle_summary(
         "max_effort_peak": finite_max(r.max_effort.iter().copied()),
         "iterations": r.iterations,
         "fes_unit": fes.map(|f| f.unit),
+        "fes_ceiling": fes.map(|f| f.ceiling),
         "fes_filled_frames": fes.map(|f| f.filled_frames.clone()),
         "joints": per_joint,
         "muscles": per_muscle,

@@ -20,6 +20,7 @@ use myostim_core::knee::KneeParams;
 
 use super::data::{check_column, Table};
 use super::sim::{isometric_plateau, knee_angles, pattern_from_columns};
+use crate::bounds::Interval;
 use crate::{Error, Result};
 
 /// File names of the protocol folder.
@@ -124,6 +125,33 @@ pub struct Noise {
 }
 
 impl Noise {
+    /// The range of the goniometer noise (deg, standard deviation).
+    pub const ANGLE_DEG: Interval = Interval::closed(0.0, 10.0);
+    /// The range of the static torque noise (N·m, standard deviation).
+    pub const TORQUE_N_M: Interval = Interval::closed(0.0, 50.0);
+    /// The range of the isometric plateau torque noise (N·m, standard deviation).
+    pub const PLATEAU_TORQUE_N_M: Interval = Interval::closed(0.0, 50.0);
+    /// The range of the length noise (m, standard deviation).
+    pub const LENGTH_M: Interval = Interval::closed(0.0, 0.05);
+
+    /// Checks every level against its range.
+    pub fn validate(&self) -> Result<()> {
+        let id = |e: Error| Error::Identification(e.to_string().replace("simulation: ", ""));
+        Self::ANGLE_DEG
+            .check("noise angle_deg", "deg", self.angle_deg)
+            .map_err(id)?;
+        Self::TORQUE_N_M
+            .check("noise torque_n_m", "N·m", self.torque_n_m)
+            .map_err(id)?;
+        Self::PLATEAU_TORQUE_N_M
+            .check("noise plateau_torque_n_m", "N·m", self.plateau_torque_n_m)
+            .map_err(id)?;
+        Self::LENGTH_M
+            .check("noise length_m", "m", self.length_m)
+            .map_err(id)?;
+        Ok(())
+    }
+
     /// No noise.
     pub const NONE: Noise = Noise {
         angle_deg: 0.0,
@@ -152,6 +180,11 @@ pub struct ProtocolOptions {
     /// Fcm of the later session as a fraction of the model's (the repeat trial, step
     /// (f)); 1 leaves it unchanged.
     pub later_session_fcm_factor: f64,
+}
+
+impl ProtocolOptions {
+    /// The range of [`ProtocolOptions::later_session_fcm_factor`] (dimensionless).
+    pub const LATER_FCM_FACTOR: Interval = Interval::above(0.0, 2.0);
 }
 
 impl Default for ProtocolOptions {
@@ -272,6 +305,14 @@ pub fn simulate_protocol(model: &KneeParams<f64>, options: &ProtocolOptions) -> 
         error,
     })?;
     let n = &options.noise;
+    n.validate()?;
+    ProtocolOptions::LATER_FCM_FACTOR
+        .check(
+            "later_session_fcm_factor",
+            "",
+            options.later_session_fcm_factor,
+        )
+        .map_err(|e| Error::Identification(e.to_string().replace("simulation: ", "")))?;
     let mut g = Gauss::new(options.seed);
     let q = &model.quadriceps;
     let j = &model.joint;
@@ -367,6 +408,49 @@ const ISO_COLS: [&str; 4] = [
 const DYNAMIC_COLS: [&str; 4] = ["t_s", "knee_flexion_deg", "pulse_width_us", "frequency_Hz"];
 const DYNAMIC_OPT: [&str; 1] = ["amplitude_mA"];
 
+/// The physical range of each column a protocol file may have (its unit in its name):
+/// knee flexion −30° (hyperextension) to 180°, torques within ±1000 N·m, lengths to
+/// 2 m, times to an hour, amplitudes to the stimulator's 130 mA (pulse widths and
+/// frequencies are checked per trial, against 420 µs and 100 Hz).
+pub const COLUMN_RANGES: [(&str, Interval, &str); 6] = [
+    ("knee_flexion_deg", Interval::closed(-30.0, 180.0), "deg"),
+    (
+        "holding_torque_N_m",
+        Interval::closed(-1000.0, 1000.0),
+        "N·m",
+    ),
+    (
+        "active_torque_N_m",
+        Interval::closed(-1000.0, 1000.0),
+        "N·m",
+    ),
+    ("quadriceps_length_m", Interval::closed(0.0, 2.0), "m"),
+    ("t_s", Interval::closed(0.0, 3600.0), "s"),
+    ("amplitude_mA", Interval::closed(0.0, 130.0), "mA"),
+];
+
+/// Checks every value of the columns of [`COLUMN_RANGES`] against its range, naming the
+/// file, row and column (a value such as 1e308 would otherwise be fitted silently).
+pub fn check_ranges(t: &Table, path: &Path) -> Result<()> {
+    for (name, range, unit) in COLUMN_RANGES {
+        check_column(
+            t,
+            name,
+            |v| range.contains(v),
+            &format!("{unit} is outside {range} {unit}"),
+            path,
+        )?;
+    }
+    Ok(())
+}
+
+/// [`Table::load`], then [`check_ranges`].
+fn load_table(path: &Path, required: &[&str], optional: &[&str]) -> Result<Table> {
+    let t = Table::load(path, required, optional)?;
+    check_ranges(&t, path)?;
+    Ok(t)
+}
+
 fn table(names: &[&str], cols: Vec<Vec<f64>>) -> Table {
     Table {
         names: names.iter().map(|s| s.to_string()).collect(),
@@ -402,9 +486,9 @@ fn check_time(t: &Table, path: &Path) -> Result<()> {
 
 fn load_angle_trial(path: &Path, stimulated: bool) -> Result<AngleTrial> {
     let t = if stimulated {
-        Table::load(path, &DYNAMIC_COLS, &DYNAMIC_OPT)?
+        load_table(path, &DYNAMIC_COLS, &DYNAMIC_OPT)?
     } else {
-        Table::load(path, &PENDULUM_COLS, &[])?
+        load_table(path, &PENDULUM_COLS, &[])?
     };
     check_time(&t, path)?;
     let n = t.rows();
@@ -445,7 +529,7 @@ fn load_angle_trial(path: &Path, stimulated: bool) -> Result<AngleTrial> {
 }
 
 fn load_iso(path: &Path) -> Result<IsometricTrial> {
-    let t = Table::load(path, &ISO_COLS, &[])?;
+    let t = load_table(path, &ISO_COLS, &[])?;
     check_column(
         &t,
         "pulse_width_us",
@@ -485,7 +569,7 @@ impl Protocol {
         Ok(Protocol {
             geometry: p(files::GEOMETRY)
                 .map(|path| -> Result<_> {
-                    let t = Table::load(&path, &GEOMETRY_COLS, &[])?;
+                    let t = load_table(&path, &GEOMETRY_COLS, &[])?;
                     Ok(GeometryTrial {
                         angle_deg: col(&t, GEOMETRY_COLS[0]),
                         length_m: col(&t, GEOMETRY_COLS[1]),
@@ -494,7 +578,7 @@ impl Protocol {
                 .transpose()?,
             passive_static: p(files::PASSIVE_STATIC)
                 .map(|path| -> Result<_> {
-                    let t = Table::load(&path, &STATIC_COLS, &[])?;
+                    let t = load_table(&path, &STATIC_COLS, &[])?;
                     Ok(StaticTrial {
                         angle_deg: col(&t, STATIC_COLS[0]),
                         torque_n_m: col(&t, STATIC_COLS[1]),

@@ -426,6 +426,9 @@ fn check(params: &KneeParams<f64>, o: &SynthesisOptions) -> Result<()> {
         return bad("max_iterations = 0: must be at least 1".into());
     }
     let t = &o.task;
+    crate::simulate::INITIAL_ANGLE_DEG
+        .check("final_angle_deg", "deg", t.final_angle_deg)
+        .map_err(|e| Error::Synthesis(e.to_string().replace("simulation: ", "")))?;
     let rest = params.joint.rest_angle.to_degrees();
     for (name, v) in [
         ("final_angle_deg", t.final_angle_deg),
