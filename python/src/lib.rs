@@ -3,6 +3,7 @@
 //! myostim's exception classes; it computes nothing itself.
 
 mod args;
+mod arrays;
 mod coactuation;
 mod errors;
 mod identify;

@@ -10,14 +10,14 @@ use myostim_host::invert::{
 use myostim_host::muscle::{
     ding_force as ding, ding_model, thelen_params, thelen_simulate, ThelenOptions,
 };
-use numpy::{AllowTypeChange, PyArray1, PyArrayLike1};
+use numpy::PyArray1;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::args;
 use crate::errors::{to_py, InversionError, MuscleError};
 
-type Arr<'py> = PyArrayLike1<'py, f64, AllowTypeChange>;
+type Arr<'py> = crate::arrays::Reals<'py>;
 
 fn vec(a: &Arr<'_>) -> Vec<f64> {
     a.as_array().to_vec()

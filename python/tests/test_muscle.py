@@ -156,3 +156,22 @@ def test_thelen_without_velocity_differentiates_the_lengths() -> None:
     assert np.abs(out["mtu_velocity_m_s"] - d[:, 3]).max() < 1e-4
     rel = np.abs(out["tendon_force"] - d[:, 8]) / np.maximum(np.abs(d[:, 8]), 1.0)
     assert rel.max() < 1e-3, rel.max()
+
+
+def test_bytes_and_complex_arrays_are_type_errors_naming_the_argument() -> None:
+    # numpy's forced cast would read b"\x00\xff" as numbers and keep only the real
+    # part of a complex array; both are refused, the argument named.
+    t = np.linspace(0.0, 0.2, 21)
+    with pytest.raises(TypeError, match="argument 'pulse_times_s'.*not bytes"):
+        myostim.ding_force(b"\x00\xff", t)  # type: ignore[arg-type]
+    with pytest.raises(TypeError, match="argument 'pulse_times_s'.*not bytearray"):
+        myostim.ding_force(bytearray(b"\x00\xff"), t)  # type: ignore[arg-type]
+    with pytest.raises(TypeError, match="argument 't_eval_s'.*complex128"):
+        myostim.ding_force([0.0, 0.1], t.astype(complex))
+    with pytest.raises(TypeError, match="argument 'activation'.*complex"):
+        myostim.invert_activation(t, np.full(21, 0.5 + 0.1j), frequency_hz=30.0)
+    with pytest.raises(TypeError, match="argument 't_eval_s'.*str"):
+        myostim.ding_force([0.0], "0.1")  # type: ignore[arg-type]
+    # Real arrays of any real dtype still work.
+    f = myostim.ding_force(np.array([0, 1], dtype=np.int32), t)
+    assert f.shape == (21,) and np.all(np.isfinite(f))
