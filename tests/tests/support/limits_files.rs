@@ -123,7 +123,11 @@ fn expected(k: &Key, v: f64) -> Option<u64> {
 /// A random limits file: some device keys, a `[channels.default]` table with some
 /// keys (and a preset), and maybe one channel's table. Returns the text and what was
 /// written: (table, key index, value) with table None for `[device]`.
-pub fn limits_file() -> impl Strategy<Value = (String, Vec<(Option<u8>, usize, f64)>, bool)> {
+/// What a generated file wrote: (table, key index, value), the table `None` for
+/// `[device]`, `Some(255)` for `[channels.default]`, else the channel.
+pub type Written = Vec<(Option<u8>, usize, f64)>;
+
+pub fn limits_file() -> impl Strategy<Value = (String, Written, bool)> {
     (
         prop::collection::vec((0usize..4, draw()), 0..3),
         prop::collection::vec((0usize..15, draw()), 0..5),
