@@ -408,8 +408,7 @@ fn plot_errors_name_the_problem_and_leave_nothing() {
         &["plot", s(&bad), "--out", s(&d.out("x.png"))],
         &[
             "bad.csv",
-            "line 3, column 2 ('knee_flexion_deg')",
-            "\"oops\"",
+            "line 3, column 2 ('knee_flexion_deg'): 'oops' is not a number",
         ],
     );
     let nok = d.write_input("noknee.csv", "t_s,x\n0,1\n");

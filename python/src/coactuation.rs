@@ -3,13 +3,12 @@
 
 use std::path::PathBuf;
 
-use myostim_core::activation::Hammerstein;
 use myostim_core::fatigue::{ExponentialFatigue, RienerFatigue};
-use myostim_core::inversion::Modulation;
-use myostim_host::coactuation::fatigue::{solve_fatigue, FatigueModel, FatigueOptions};
-use myostim_host::coactuation::fes::{fes_profiles, FesOptions, FesProfiles};
+use myostim_host::coactuation::fatigue::{FatigueModel, FatigueOptions};
+use myostim_host::coactuation::fes::FesProfiles;
+use myostim_host::coactuation::run::{self, CoactRun, FesSettings, RunOptions};
 use myostim_host::coactuation::{
-    capacity, frame_data, solve_cycle, CoactOptions, Cost, Dataset, ForceModel, FrameStatus,
+    capacity, frame_data, CoactOptions, Cost, Dataset, ForceModel, FrameStatus,
 };
 use numpy::{PyArray1, PyArray2};
 use pyo3::exceptions::PyValueError;
@@ -105,28 +104,20 @@ fn coactuate<'py>(
             )))
         }
     };
-    if frequency_hz.is_some() && intensity.is_some() {
-        return Err(PyValueError::new_err(
-            "give frequency_hz (intensity profile) or intensity (frequency profile), not both",
-        ));
-    }
-    let mut model = Hammerstein::default();
-    model.recruitment.threshold = threshold;
-    model.recruitment.saturation = saturation;
-    let fes_opts = FesOptions {
-        model,
-        recruitment: Vec::new(),
-        modulation: match intensity {
-            Some(i) => Modulation::Frequency {
-                intensity: i,
-                max_frequency_hz,
-            },
-            None => Modulation::Intensity {
-                frequency_hz: frequency_hz.unwrap_or(30.0),
-            },
-        },
-        smoothing_half_width: 0,
+    let opts = RunOptions {
+        coact: opts,
+        fes: FesSettings {
+            threshold,
+            saturation,
+            frequency_hz,
+            intensity,
+            max_frequency_hz,
+        }
+        .options()
+        .map_err(to_py)?,
+        fatigue: fatigue.map(|model| FatigueOptions { model, duration_s }),
     };
+    let run = py.detach(|| run::run(&ds, &opts)).map_err(to_py)?;
     let out = PyDict::new(py);
     out.set_item(
         "muscles",
@@ -136,16 +127,8 @@ fn coactuate<'py>(
             .collect::<Vec<_>>(),
     )?;
     out.set_item("joints", ds.joints.clone())?;
-    match fatigue {
-        None => {
-            let (r, fes) = py
-                .detach(|| {
-                    let cap = capacity(&ds);
-                    let r = solve_cycle(&ds, &cap, &opts)?;
-                    let fes = fes_profiles(&r.muscles, &r.t_s, &r.activation, &fes_opts)?;
-                    Ok::<_, myostim_host::Error>((r, fes))
-                })
-                .map_err(to_py)?;
+    match &run {
+        CoactRun::Cycle { result: r, fes } => {
             out.set_item("t_s", PyArray1::from_slice(py, &r.t_s))?;
             out.set_item("pct", PyArray1::from_slice(py, &r.pct))?;
             out.set_item("status", PyArray1::from_vec(py, codes(&r.status)))?;
@@ -158,18 +141,13 @@ fn coactuate<'py>(
             out.set_item("max_effort", PyArray1::from_slice(py, &r.max_effort))?;
             out.set_item("infeasible_frames", r.infeasible())?;
             out.set_item("max_equality_residual_Nm", r.max_equality_residual_nm)?;
-            put_fes(py, &out, &fes)?;
+            put_fes(py, &out, fes)?;
         }
-        Some(model) => {
-            let f = FatigueOptions { model, duration_s };
-            let (run, fes) = py
-                .detach(|| {
-                    let cap = capacity(&ds);
-                    let run = solve_fatigue(&ds, &cap, &opts, &f)?;
-                    let fes = fes_profiles(&run.muscles, &run.t_s, &run.activation, &fes_opts)?;
-                    Ok::<_, myostim_host::Error>((run, fes))
-                })
-                .map_err(to_py)?;
+        CoactRun::Fatigue {
+            run,
+            fes,
+            moment_nm,
+        } => {
             let s = run.summary();
             out.set_item("t_s", PyArray1::from_slice(py, &run.t_s))?;
             out.set_item("status", PyArray1::from_vec(py, codes(&run.status)))?;
@@ -178,6 +156,7 @@ fn coactuate<'py>(
             out.set_item("force_N", by_frame(py, &run.force_n)?)?;
             out.set_item("orthosis_Nm", by_frame(py, &run.orthosis_nm)?)?;
             out.set_item("muscle_torque_Nm", by_frame(py, &run.muscle_torque_nm)?)?;
+            out.set_item("moment_Nm", by_frame(py, moment_nm)?)?;
             out.set_item("frames_per_cycle", run.frames_per_cycle)?;
             out.set_item("cycles", run.cycles)?;
             out.set_item("cycle_start_s", PyArray1::from_slice(py, &s.start_s))?;
@@ -187,7 +166,7 @@ fn coactuate<'py>(
             )?;
             out.set_item("cycle_orthosis_share", by_frame(py, &s.orthosis_share)?)?;
             out.set_item("max_equality_residual_Nm", run.max_equality_residual_nm)?;
-            put_fes(py, &out, &fes)?;
+            put_fes(py, &out, fes)?;
         }
     }
     Ok(out)

@@ -1,6 +1,9 @@
 //! Pattern synthesis (paper 1's strategies) for Python: `synthesize` and
 //! `SynthesisCost` (the same cost, evaluated without derivatives, for baselines).
 
+use std::path::{Path, PathBuf};
+
+use myostim_host::synthesis::report::Report;
 use myostim_host::synthesis::{self, CostFunction, Strategy, Synthesis, SynthesisOptions, Weights};
 use numpy::{AllowTypeChange, PyArray1, PyArrayLike1};
 use pyo3::prelude::*;
@@ -240,9 +243,63 @@ impl SynthesisCost {
     }
 }
 
+/// A synthesis report as the host reads it: `strategy`, `status`, `criteria` (the
+/// file's keys) and `series` (name → array; `reference_knee_flexion_deg` None without
+/// a reference).
+fn report_dict<'py>(py: Python<'py>, r: &Report) -> PyResult<Bound<'py, PyDict>> {
+    let out = PyDict::new(py);
+    out.set_item("strategy", &r.strategy)?;
+    out.set_item("status", &r.status)?;
+    let c = &r.criteria;
+    let crit = PyDict::new(py);
+    crit.set_item("E_art_W", c.e_art_w)?;
+    crit.set_item("E_mus", c.e_mus)?;
+    crit.set_item("mean_R_co", c.mean_r_co)?;
+    crit.set_item("max_R_co", c.max_r_co)?;
+    crit.set_item("NRMSD_percent", c.nrmsd_percent)?;
+    crit.set_item("rms_error_deg", c.rms_error_deg)?;
+    crit.set_item("final_angle_deg", c.final_angle_deg)?;
+    crit.set_item("final_velocity_deg_s", c.final_velocity_deg_s)?;
+    crit.set_item("min_angle_deg", c.min_angle_deg)?;
+    crit.set_item("max_angle_deg", c.max_angle_deg)?;
+    crit.set_item("max_speed_deg_s", c.max_speed_deg_s)?;
+    out.set_item("criteria", crit)?;
+    let series = PyDict::new(py);
+    series.set_item("reference_knee_flexion_deg", py.None())?;
+    for (name, col) in r.series.columns() {
+        series.set_item(name, PyArray1::from_slice(py, col))?;
+    }
+    out.set_item("series", series)?;
+    Ok(out)
+}
+
+/// Reads a synthesis report (`myostim synthesize --report`); see the stub.
+#[pyfunction]
+fn read_synthesis_report(py: Python<'_>, path: PathBuf) -> PyResult<Bound<'_, PyDict>> {
+    report_dict(py, &Report::read(&path).map_err(to_py)?)
+}
+
+/// Reads a synthesis report from its JSON text; see the stub.
+#[pyfunction]
+fn parse_synthesis_report<'py>(py: Python<'py>, text: &str) -> PyResult<Bound<'py, PyDict>> {
+    report_dict(
+        py,
+        &Report::parse(text, Path::new("<report>")).map_err(to_py)?,
+    )
+}
+
+/// Each (E_art, E_mus) divided by the largest of its kind; see the stub.
+#[pyfunction]
+fn normalised_energies(energies: Vec<(f64, f64)>) -> Vec<(f64, f64)> {
+    myostim_host::plot::normalise_energies(&energies)
+}
+
 /// Registers the synthesis functions and classes.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(synthesize, m)?)?;
+    m.add_function(wrap_pyfunction!(read_synthesis_report, m)?)?;
+    m.add_function(wrap_pyfunction!(parse_synthesis_report, m)?)?;
+    m.add_function(wrap_pyfunction!(normalised_energies, m)?)?;
     m.add_class::<SynthesisCost>()?;
     Ok(())
 }

@@ -39,10 +39,11 @@ use plotters::prelude::*;
 mod results;
 
 pub use results::{
-    coact_cycle_figure, coact_fatigue_figure, normalised_energies, synthesis_comparison_figure,
-    synthesis_figure, CoactCycle, CoactFatigue, SynthesisReport,
+    coact_cycle_figure, coact_fatigue_figure, normalise_energies, normalised_energies,
+    synthesis_comparison_figure, synthesis_figure, CoactCycle, CoactFatigue, SynthesisReport,
 };
 
+use crate::csvtable::{CsvRules, TextTable};
 use crate::opensim::StoTable;
 use crate::pattern::StimPattern;
 use crate::{Error, Result};
@@ -955,50 +956,19 @@ impl Columns {
             .map(|(_, c)| c.as_slice())
     }
 
-    /// Parses CSV: a header line of names, then rows of numbers (empty cells are NaN);
-    /// errors name the line and the column.
+    /// Parses CSV ([`crate::csvtable::TextTable`]) of numbers, an empty field NaN (no
+    /// value); errors name the file, the line and the column.
     pub fn parse_csv(text: &str, origin: &Path) -> Result<Self> {
-        let err = |m: String| Error::Table {
-            origin: Some(origin.display().to_string()),
-            message: m,
-        };
-        let mut lines = text.lines().enumerate();
-        let (_, header) = lines
-            .next()
-            .ok_or_else(|| err("empty file: no header line".into()))?;
-        let names: Vec<String> = header.split(',').map(|s| s.trim().to_string()).collect();
-        let mut cols = vec![Vec::new(); names.len()];
-        for (i, line) in lines {
-            if line.trim().is_empty() {
-                continue;
-            }
-            let cells: Vec<&str> = line.split(',').collect();
-            if cells.len() != names.len() {
-                return Err(err(format!(
-                    "line {}: {} cells, the header has {}",
-                    i + 1,
-                    cells.len(),
-                    names.len()
-                )));
-            }
-            for (j, c) in cells.iter().enumerate() {
-                let c = c.trim();
-                let v = if c.is_empty() {
-                    f64::NAN
-                } else {
-                    c.parse().map_err(|_| {
-                        err(format!(
-                            "line {}, column {} ('{}'): {c:?} is not a number",
-                            i + 1,
-                            j + 1,
-                            names[j]
-                        ))
-                    })?
-                };
-                cols[j].push(v);
-            }
-        }
-        Ok(Columns(names.into_iter().zip(cols).collect()))
+        let t = TextTable::parse(
+            text,
+            Some(origin.display().to_string()),
+            &CsvRules {
+                columns: None,
+                quoted_names: true,
+            },
+        )?;
+        let cols = t.columns(TextTable::value)?;
+        Ok(Columns(t.names.into_iter().zip(cols).collect()))
     }
 }
 
@@ -1124,7 +1094,7 @@ impl PlotInput {
         };
         match kind {
             Some(PlotKind::Synthesis) => {
-                return SynthesisReport::from_json(&json()?, path)
+                return SynthesisReport::from_value(json()?, path)
                     .map(|r| PlotInput::Synthesis(vec![r]))
             }
             Some(PlotKind::Pattern) => {
@@ -1174,7 +1144,7 @@ impl PlotInput {
                 return Self::trajectory(Columns(out), path);
             }
             if v.get("strategy").is_some() && v.get("criteria").is_some() {
-                return SynthesisReport::from_json(&v, path).map(|r| PlotInput::Synthesis(vec![r]));
+                return SynthesisReport::from_value(v, path).map(|r| PlotInput::Synthesis(vec![r]));
             }
             return Err(Error::Table {
                 origin,

@@ -1,15 +1,10 @@
 //! `myostim coactuate`.
 
 use anyhow::{Context, Result};
-use myostim_core::activation::Hammerstein;
 use myostim_core::fatigue::{ExponentialFatigue, RienerFatigue};
-use myostim_core::inversion::Modulation;
-use myostim_host::coactuation::fatigue::{solve_fatigue, FatigueModel, FatigueOptions};
-use myostim_host::coactuation::fes::{fes_profiles, FesOptions};
-use myostim_host::coactuation::output::{
-    cycle_summary, fatigue_summary, write_cycle, write_fatigue,
-};
-use myostim_host::coactuation::{capacity, solve_cycle, CoactOptions, Cost, Dataset, ForceModel};
+use myostim_host::coactuation::fatigue::{FatigueModel, FatigueOptions};
+use myostim_host::coactuation::run::{self, FesSettings, RunOptions};
+use myostim_host::coactuation::{CoactOptions, Cost, Dataset, ForceModel};
 
 use myostim_host::record::{record_coactuation, CoactuationSeries, Recorder};
 
@@ -32,7 +27,7 @@ pub fn run(args: &CoactuateArgs, quiet: bool) -> Result<()> {
         )
         .with_context(|| format!("dataset {}", args.data.display()))?,
     };
-    let opts = CoactOptions {
+    let coact = CoactOptions {
         cost: match args.cost {
             CostKind::Cf1 => Cost::Cf1,
             CostKind::Cf2 => Cost::Cf2,
@@ -47,124 +42,47 @@ pub fn run(args: &CoactuateArgs, quiet: bool) -> Result<()> {
             ForceModelKind::Strict => ForceModel::Strict,
         },
     };
-    opts.validate(data.joints.len())?;
-    let mut model = Hammerstein::default();
-    model.recruitment.threshold = args.threshold;
-    model.recruitment.saturation = args.saturation;
-    let modulation = match (args.frequency_hz, args.intensity) {
-        (_, Some(i)) => Modulation::Frequency {
-            intensity: i,
+    let opts = RunOptions {
+        coact,
+        fes: FesSettings {
+            threshold: args.threshold,
+            saturation: args.saturation,
+            frequency_hz: args.frequency_hz,
+            intensity: args.intensity,
             max_frequency_hz: args.max_frequency_hz,
-        },
-        (f, None) => Modulation::Intensity {
-            frequency_hz: f.unwrap_or(30.0),
-        },
-    };
-    let fes_opts = FesOptions {
-        model,
-        recruitment: Vec::new(),
-        modulation,
-        smoothing_half_width: 0,
-    };
-    model
-        .validate()
-        .map_err(|e| anyhow::anyhow!("FES recruitment: {e}"))?;
-    let cap = capacity(&data);
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("cannot create the output directory {}", args.out.display()))?;
-    let (summary, unsolved, frames) = match args.fatigue {
-        None => {
-            let r = solve_cycle(&data, &cap, &opts)?;
-            let fes = fes_profiles(&r.muscles, &r.t_s, &r.activation, &fes_opts)?;
-            let recording = match &args.record {
-                Some(path) => Some((
-                    path,
-                    recording(&CoactuationSeries {
-                        joints: &r.joints,
-                        muscles: &r.muscles,
-                        t_s: &r.t_s,
-                        status: &r.status,
-                        moment_nm: &r.moment_nm,
-                        orthosis_nm: &r.orthosis_nm,
-                        muscle_torque_nm: &r.muscle_torque_nm,
-                        activation: &r.activation,
-                        force_n: &r.force_n,
-                        psi: None,
-                        fes: Some(&fes),
-                    })
-                    .map_err(|e| e.with_origin(path))?,
-                )),
-                None => None,
-            };
-            write_cycle(&args.out, &r, &opts, Some(&fes))?;
-            if let Some((path, bytes)) = recording {
-                myostim_host::io::write_atomic(path, |w| w.write_all(&bytes))?;
-            }
-            (
-                cycle_summary(&r, &opts, Some(&fes)),
-                r.unsolved(),
-                r.t_s.len(),
-            )
         }
-        Some(kind) => {
-            let model = match kind {
+        .options()?,
+        fatigue: args.fatigue.map(|kind| FatigueOptions {
+            model: match kind {
                 FatigueKind::Exponential => {
                     FatigueModel::Exponential(ExponentialFatigue::default())
                 }
                 FatigueKind::Riener => FatigueModel::Riener(RienerFatigue::default()),
-            };
-            let run = solve_fatigue(
-                &data,
-                &cap,
-                &opts,
-                &FatigueOptions {
-                    model,
-                    duration_s: args.duration,
-                },
-            )?;
-            let fes = fes_profiles(&run.muscles, &run.t_s, &run.activation, &fes_opts)?;
-            let recording = match &args.record {
-                Some(path) => {
-                    // The net moments of each global frame: its cycle's frame.
-                    let per = run.frames_per_cycle.max(1);
-                    let moment: Vec<Vec<f64>> = data
-                        .gait
-                        .moment_nm
-                        .iter()
-                        .map(|m| (0..run.t_s.len()).map(|k| m[k % per]).collect())
-                        .collect();
-                    Some((
-                        path,
-                        recording(&CoactuationSeries {
-                            joints: &run.joints,
-                            muscles: &run.muscles,
-                            t_s: &run.t_s,
-                            status: &run.status,
-                            moment_nm: &moment,
-                            orthosis_nm: &run.orthosis_nm,
-                            muscle_torque_nm: &run.muscle_torque_nm,
-                            activation: &run.activation,
-                            force_n: &run.force_n,
-                            psi: Some(&run.psi),
-                            fes: Some(&fes),
-                        })
-                        .map_err(|e| e.with_origin(path))?,
-                    ))
-                }
-                None => None,
-            };
-            write_fatigue(&args.out, &run, &opts, Some(&fes))?;
-            if let Some((path, bytes)) = recording {
-                myostim_host::io::write_atomic(path, |w| w.write_all(&bytes))?;
-            }
-            let unsolved: Vec<usize> = (0..run.status.len())
-                .filter(|&g| !run.status[g].is_solved())
-                .collect();
-            (fatigue_summary(&run, &opts), unsolved, run.status.len())
-        }
+            },
+            duration_s: args.duration,
+        }),
     };
+    opts.validate(&data)?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create the output directory {}", args.out.display()))?;
+    let r = run::run(&data, &opts)?;
+    let recording = match &args.record {
+        Some(path) => Some((
+            path,
+            recording(&r.series()).map_err(|e| e.with_origin(path))?,
+        )),
+        None => None,
+    };
+    r.write(&args.out, &opts.coact)?;
+    if let Some((path, bytes)) = recording {
+        myostim_host::io::write_atomic(path, |w| w.write_all(&bytes))?;
+    }
+    let summary = r.summary(&opts.coact);
+    let unsolved = r.unsolved();
+    let frames = r.status().len();
+    let opts = &opts.coact;
     if args.json {
-        println!("{summary}");
+        println!("{}", serde_json::to_string(&summary)?);
     } else if !quiet {
         println!(
             "{} frames, {} solved; cost {}, delta {}; wrote {}",

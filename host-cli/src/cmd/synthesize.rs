@@ -4,11 +4,12 @@ use std::path::PathBuf;
 
 use anyhow::{bail, Result};
 use myostim_host::io::write_atomic;
-use myostim_host::plot::{normalised_energies, SynthesisReport};
+use myostim_host::plot::normalised_energies;
 use myostim_host::record::{
     record_pulses, record_synthesis_iterations, record_trajectory, Recorder,
 };
 use myostim_host::supervise;
+use myostim_host::synthesis::report::Report;
 use myostim_host::synthesis::{self, Status, Strategy, SynthesisOptions, Weights};
 
 use crate::cli::{StrategyArg, SynthesizeArgs};
@@ -48,12 +49,9 @@ pub fn run(args: &SynthesizeArgs, quiet: bool) -> Result<()> {
     })?;
     let elapsed = started.elapsed().as_secs_f64();
     if let Some(path) = &args.report {
-        let mut v = s.report_json();
-        v["elapsed_s"] = serde_json::json!(elapsed);
-        write_atomic(path, |w| {
-            serde_json::to_writer_pretty(&mut *w, &v)?;
-            w.write_all(b"\n")
-        })?;
+        let mut report = s.report();
+        report.elapsed_s = Some(elapsed);
+        write_atomic(path, |w| report.write(w))?;
     }
     let c = &s.criteria;
     let converged = s.status == Status::Converged;
@@ -130,7 +128,7 @@ pub fn run(args: &SynthesizeArgs, quiet: bool) -> Result<()> {
 pub fn table(reports: &[PathBuf]) -> Result<()> {
     let rows = reports
         .iter()
-        .map(|p| SynthesisReport::read(p))
+        .map(|p| Report::read(p))
         .collect::<myostim_host::Result<Vec<_>>>()?;
     println!(
         "{:<20} {:<10} {:>9} {:>8} {:>7} {:>8} {:>9} {:>9} {:>9} {:>9}",
@@ -150,16 +148,17 @@ pub fn table(reports: &[PathBuf]) -> Result<()> {
             "{:<20} {:<10} {:>9.4} {:>8.3} {:>7.4} {:>8.3} {:>9.4} {:>9.4} {:>9} {:>9.2}",
             r.strategy,
             r.status,
-            r.e_art_w,
+            r.criteria.e_art_w,
             art,
-            r.e_mus,
+            r.criteria.e_mus,
             mus,
-            r.mean_r_co,
-            r.max_r_co,
-            r.nrmsd_percent
+            r.criteria.mean_r_co,
+            r.criteria.max_r_co,
+            r.criteria
+                .nrmsd_percent
                 .map(|n| format!("{n:.2}"))
                 .unwrap_or_else(|| "-".into()),
-            r.final_angle_deg
+            r.criteria.final_angle_deg
         );
     }
     Ok(())

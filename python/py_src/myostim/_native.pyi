@@ -343,6 +343,23 @@ def synthesize(
     error term in deg²·s. Raises SynthesisError for
     invalid requests; failure to converge is a status."""
 
+def read_synthesis_report(path: Union[str, PathLike[str]]) -> dict[str, Any]:
+    """A synthesis report (``myostim synthesize --report``) as myostim-host reads it:
+    ``strategy``, ``status``, ``criteria`` (E_art_W in W, E_mus, mean_R_co, max_R_co,
+    NRMSD_percent in % or None, rms_error_deg or None, final_angle_deg,
+    final_velocity_deg_s, min_angle_deg, max_angle_deg, max_speed_deg_s) and
+    ``series`` (name → array: t_s in s, knee_flexion_deg, reference_knee_flexion_deg
+    or None, R_co, quadriceps_torque_N_m, hamstrings_torque_N_m,
+    <muscle>_pulse_width_us). Raises TableError naming the file and the problem."""
+
+def parse_synthesis_report(text: str) -> dict[str, Any]:
+    """As ``read_synthesis_report``, from the report's JSON text."""
+
+def normalised_energies(energies: Sequence[tuple[float, float]]) -> list[tuple[float, float]]:
+    """Each (E_art, E_mus) divided by the largest of its kind over ``energies`` (0 where
+    that largest is 0), as ``myostim plot`` and ``synthesis-table`` normalise them
+    (paper 1 Fig. 5b)."""
+
 class SynthesisCost:
     """The cost a synthesis minimises (deg²·s + s), evaluated by the same Rust
     simulation without derivatives (for baselines such as scipy's L-BFGS-B)."""
@@ -393,11 +410,14 @@ def coactuate(
     (frames, muscles): ``activation`` (dimensionless), ``force_N``, ``fes`` (mA at a
     fixed frequency, default 30 Hz, or Hz at a fixed ``intensity``; unit in
     ``fes_unit``), ``fes_reach``, ``excitation``; of shape (frames, joints):
-    ``orthosis_Nm``, ``muscle_torque_Nm``. Unsolved frames hold NaN. One cycle adds
-    ``pct``, ``max_force_N``, ``moment_Nm``, ``max_effort``, ``infeasible_frames``;
-    a fatigue run adds ``psi``, ``frames_per_cycle``, ``cycles``, ``cycle_start_s``,
+    ``orthosis_Nm``, ``muscle_torque_Nm``, ``moment_Nm`` (N·m; a fatigue run: each
+    frame's cycle frame). Unsolved frames hold NaN. One cycle adds ``pct``,
+    ``max_force_N``, ``max_effort``, ``infeasible_frames``; a fatigue run adds
+    ``psi``, ``frames_per_cycle``, ``cycles``, ``cycle_start_s``,
     ``cycle_mean_activation`` and ``cycle_orthosis_share`` (cycles, joints).
-    Raises CoactuationError / TableError naming the problem."""
+    Raises CoactuationError / TableError naming the problem, InversionError for FES
+    settings the inversion refuses (both ``frequency_hz`` and ``intensity``, a
+    recruitment with ``threshold >= saturation``)."""
 
 def coactuation_frame(
     data: Union[str, PathLike[str]],

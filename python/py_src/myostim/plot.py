@@ -145,10 +145,14 @@ _Report = Union[Mapping[str, Any], str, "os.PathLike[str]"]
 
 def _report(result: _Report) -> dict[str, Any]:
     """A synthesis as plain series: from ``myostim.synthesize``'s dict, or from a report
-    (``myostim synthesize --report``: its path or its parsed JSON, with ``series``)."""
+    (``myostim synthesize --report``: its path or its parsed JSON, with ``series``),
+    which myostim-host reads."""
+    from myostim import _native
+
     if isinstance(result, (str, os.PathLike)):
-        with open(result, encoding="utf-8") as f:
-            result = json.load(f)
+        result = _native.read_synthesis_report(os.fspath(result))
+    elif "series" in result:
+        result = _native.parse_synthesis_report(json.dumps(result))
     c = result["criteria"]
     out: dict[str, Any] = {
         "strategy": result.get("strategy", "synthesis"),
@@ -251,7 +255,9 @@ def synthesis_comparison(
 ) -> Any:
     """Several syntheses side by side (paper 1 Fig. 5): R_co over time (s), and E_art
     and E_mus normalised by their largest value with the mean R_co as grouped bars.
-    ``labels`` name them (default: their strategies). Two axes."""
+    ``labels`` name them (default: their strategies); the energies are normalised by
+    myostim-host (``myostim.normalised_energies``), as ``myostim plot`` does. Two
+    axes."""
     rs = [_report(r) for r in results]
     if not rs:
         raise ValueError("no synthesis to compare")
@@ -270,13 +276,15 @@ def synthesis_comparison(
     ax[0].set_xlabel("time (s)")
     ax[0].set_ylabel("co-contraction R_co (0–1)")
     ax[0].set_title("co-contraction rate (Fig. 5a)")
-    art = max(r["criteria"]["E_art_W"] for r in rs) or 1.0
-    mus = max(r["criteria"]["E_mus"] for r in rs) or 1.0
+    from myostim import _native
+
+    energies = _native.normalised_energies(
+        [(r["criteria"]["E_art_W"], r["criteria"]["E_mus"]) for r in rs]
+    )
     cats = ["E_art / max", "E_mus / max", "mean R_co"]
     width = 0.8 / len(rs)
-    for k, (r, n) in enumerate(zip(rs, names)):
-        c = r["criteria"]
-        v = [c["E_art_W"] / art, c["E_mus"] / mus, c["mean_R_co"]]
+    for k, (r, n, (art, mus)) in enumerate(zip(rs, names, energies)):
+        v = [art, mus, r["criteria"]["mean_R_co"]]
         bars = ax[1].bar(np.arange(3) + (k - (len(rs) - 1) / 2) * width, v, width, label=n)
         ax[1].bar_label(bars, fmt="%.2f", fontsize="small")
     ax[1].set_xticks(np.arange(3), cats)

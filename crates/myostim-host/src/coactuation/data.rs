@@ -16,7 +16,7 @@ use std::path::{Path, PathBuf};
 
 use myostim_core::hill::ThelenParams;
 
-use crate::csvtable::CsvTable;
+use crate::csvtable::{CsvRules, CsvTable, TextTable};
 use crate::muscle::thelen_params;
 use crate::{Error, Result};
 
@@ -112,88 +112,6 @@ pub struct Dataset {
     pub origin: String,
 }
 
-/// A CSV table with text and numeric columns (`muscles.csv`, the long kinematics file),
-/// kept as text; numbers are parsed on access with errors naming line and column.
-struct TextTable {
-    origin: String,
-    names: Vec<String>,
-    /// (line number, fields).
-    rows: Vec<(usize, Vec<String>)>,
-}
-
-impl TextTable {
-    fn load(path: &Path) -> Result<Self> {
-        let text = crate::io::read_text(path)?;
-        let origin = path.display().to_string();
-        let err = |message: String| Error::Table {
-            origin: Some(origin.clone()),
-            message,
-        };
-        let mut names: Option<Vec<String>> = None;
-        let mut rows = Vec::new();
-        for (i, raw) in text.lines().enumerate() {
-            let line = raw.trim();
-            if line.is_empty() || line.starts_with('#') {
-                continue;
-            }
-            let fields: Vec<String> = line.split(',').map(|s| s.trim().to_string()).collect();
-            match &names {
-                None => names = Some(fields),
-                Some(n) => {
-                    if fields.len() != n.len() {
-                        return Err(err(format!(
-                            "line {}: {} values, the header has {} columns",
-                            i + 1,
-                            fields.len(),
-                            n.len()
-                        )));
-                    }
-                    rows.push((i + 1, fields));
-                }
-            }
-        }
-        let names = names.ok_or_else(|| err("no header line".into()))?;
-        Ok(TextTable {
-            origin,
-            names,
-            rows,
-        })
-    }
-
-    fn err(&self, message: String) -> Error {
-        Error::Table {
-            origin: Some(self.origin.clone()),
-            message,
-        }
-    }
-
-    fn column(&self, name: &str) -> Result<usize> {
-        self.names.iter().position(|n| n == name).ok_or_else(|| {
-            self.err(format!(
-                "no column '{name}' (columns: {})",
-                self.names.join(", ")
-            ))
-        })
-    }
-
-    fn text(&self, row: usize, col: usize) -> &str {
-        &self.rows[row].1[col]
-    }
-
-    fn number(&self, row: usize, col: usize) -> Result<f64> {
-        let (line, fields) = &self.rows[row];
-        let f = &fields[col];
-        match f.parse::<f64>() {
-            Ok(v) if v.is_finite() => Ok(v),
-            _ => Err(self.err(format!(
-                "line {line}, column {} ({}): '{f}' is not a finite number",
-                col + 1,
-                self.names[col]
-            ))),
-        }
-    }
-}
-
 /// The Thelen parameter columns of `muscles.csv` beyond the four main ones, with the
 /// override names of [`crate::muscle::THELEN_OVERRIDES`] they set.
 const PARAM_COLUMNS: [(&str, &str); 9] = [
@@ -216,7 +134,7 @@ const PARAM_COLUMNS: [(&str, &str); 9] = [
 /// optional Thelen columns (absent ones keep OpenSim 4.6's defaults). Each muscle is
 /// validated; an error names the file, the line and the parameter.
 pub fn load_muscles_csv(path: &Path) -> Result<Vec<MuscleSpec>> {
-    let t = TextTable::load(path)?;
+    let t = TextTable::load(path, &CsvRules::default())?;
     let name = t.column("name")?;
     let main = [
         t.column("max_isometric_force_N")?,
@@ -233,10 +151,10 @@ pub fn load_muscles_csv(path: &Path) -> Result<Vec<MuscleSpec>> {
         let line = t.rows[r].0;
         let n = t.text(r, name).to_string();
         if n.is_empty() {
-            return Err(t.err(format!("line {line}: empty muscle name")));
+            return Err(t.error(format!("line {line}: empty muscle name")));
         }
         if out.iter().any(|m| m.name == n) {
-            return Err(t.err(format!("line {line}: muscle '{n}' listed twice")));
+            return Err(t.error(format!("line {line}: muscle '{n}' listed twice")));
         }
         let mut v = [0.0; 4];
         for (slot, &c) in v.iter_mut().zip(main.iter()) {
@@ -247,11 +165,11 @@ pub fn load_muscles_csv(path: &Path) -> Result<Vec<MuscleSpec>> {
             overrides.push((o.to_string(), t.number(r, c)?));
         }
         let params = thelen_params(v[0], v[1], v[2], v[3], &overrides)
-            .map_err(|e| t.err(format!("line {line}, muscle '{n}': {e}")))?;
+            .map_err(|e| t.error(format!("line {line}, muscle '{n}': {e}")))?;
         out.push(MuscleSpec { name: n, params });
     }
     if out.is_empty() {
-        return Err(t.err("no muscle rows".into()));
+        return Err(t.error("no muscle rows".into()));
     }
     Ok(out)
 }
@@ -265,7 +183,7 @@ pub fn load_kinematics_csv(
     muscles: &[MuscleSpec],
     frames: usize,
 ) -> Result<MuscleKinematics> {
-    let t = TextTable::load(path)?;
+    let t = TextTable::load(path, &CsvRules::default())?;
     let c_frame = t.column("frame")?;
     let c_muscle = t.column("muscle")?;
     let c_len = t.column("mtu_length_m")?;
@@ -289,13 +207,13 @@ pub fn load_kinematics_csv(
         };
         let f = t.number(r, c_frame)?;
         if !(f >= 0.0 && f.fract() == 0.0 && (f as usize) < frames) {
-            return Err(t.err(format!(
+            return Err(t.error(format!(
                 "line {line}: frame {f} is not an integer in 0..{frames} (the gait cycle has {frames} frames)"
             )));
         }
         let i = f as usize;
         if seen[j][i] {
-            return Err(t.err(format!(
+            return Err(t.error(format!(
                 "line {line}: muscle '{}' frame {i} appears twice",
                 muscles[j].name
             )));
@@ -303,7 +221,7 @@ pub fn load_kinematics_csv(
         seen[j][i] = true;
         let len = t.number(r, c_len)?;
         if len <= 0.0 {
-            return Err(t.err(format!(
+            return Err(t.error(format!(
                 "line {line}, column {} (mtu_length_m): {len} is not a positive length (m)",
                 c_len + 1
             )));
@@ -316,7 +234,7 @@ pub fn load_kinematics_csv(
     }
     for (j, s) in seen.iter().enumerate() {
         if let Some(i) = s.iter().position(|x| !x) {
-            return Err(t.err(format!(
+            return Err(t.error(format!(
                 "muscle '{}' has no row for frame {i} ({} of {frames} frames missing)",
                 muscles[j].name,
                 s.iter().filter(|x| !**x).count()

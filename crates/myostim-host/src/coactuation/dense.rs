@@ -26,6 +26,8 @@
 //! which certifies infeasibility or solves. The previous frame's certified λ warm-starts
 //! the next. A step without ascent is never taken: the ridge is raised instead.
 
+use crate::linalg::cholesky_solve;
+
 /// Newton steps before giving up (the caller then runs Clarabel).
 pub const MAX_NEWTON: u32 = 40;
 
@@ -39,6 +41,7 @@ pub struct DualNewton {
     base: Vec<f64>,
     residual: Vec<f64>,
     step: Vec<f64>,
+    /// The Newton system H·d = residual: H's lower triangle, row-major.
     hess: Vec<f64>,
 }
 
@@ -195,44 +198,6 @@ fn dual(
         }
     }
     g
-}
-
-/// Solves `H·y = rhs` in place for a symmetric positive definite H whose lower
-/// triangle is stored row-major in `h` (destroyed). False if a pivot is not positive.
-fn cholesky_solve(h: &mut [f64], m: usize, rhs: &mut [f64]) -> bool {
-    for j in 0..m {
-        let mut d = h[j * m + j];
-        for k in 0..j {
-            d -= h[j * m + k] * h[j * m + k];
-        }
-        if !(d > 0.0) {
-            return false;
-        }
-        let d = d.sqrt();
-        h[j * m + j] = d;
-        for i in j + 1..m {
-            let mut s = h[i * m + j];
-            for k in 0..j {
-                s -= h[i * m + k] * h[j * m + k];
-            }
-            h[i * m + j] = s / d;
-        }
-    }
-    for i in 0..m {
-        let mut s = rhs[i];
-        for k in 0..i {
-            s -= h[i * m + k] * rhs[k];
-        }
-        rhs[i] = s / h[i * m + i];
-    }
-    for i in (0..m).rev() {
-        let mut s = rhs[i];
-        for k in i + 1..m {
-            s -= h[k * m + i] * rhs[k];
-        }
-        rhs[i] = s / h[i * m + i];
-    }
-    true
 }
 
 #[cfg(test)]

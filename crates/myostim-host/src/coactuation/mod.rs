@@ -54,6 +54,7 @@ pub mod fes;
 pub(crate) mod minimax;
 pub mod output;
 pub mod qp;
+pub mod run;
 
 pub use data::{Dataset, GaitCycle, MuscleKinematics, MuscleSpec, JOINTS};
 pub use qp::{FrameAnswer, FrameData, FrameSolver, FrameStatus};

@@ -8,6 +8,7 @@
 use std::io::Write;
 use std::path::Path;
 
+use crate::csvtable::{CsvRules, TextTable};
 use crate::{Error, Result};
 
 /// One table read from a CSV file: named columns of finite numbers.
@@ -33,76 +34,22 @@ impl Table {
         self.columns.first().map_or(0, Vec::len)
     }
 
-    /// Parses CSV text. `required` columns must all be there; `optional` ones may be;
-    /// any other column is an error.
+    /// Parses CSV text ([`crate::csvtable::TextTable`]: every field a finite number).
+    /// `required` columns must all be there; `optional` ones may be; any other column
+    /// is an error.
     pub fn parse(text: &str, required: &[&str], optional: &[&str]) -> Result<Table> {
-        let err = |message: String| Error::Table {
-            origin: None,
-            message,
+        let rules = CsvRules {
+            columns: Some((required, optional)),
+            quoted_names: true,
         };
-        let mut lines = text
-            .lines()
-            .enumerate()
-            .map(|(i, l)| (i + 1, l.trim()))
-            .filter(|(_, l)| !l.is_empty() && !l.starts_with('#'));
-        let (hline, header) = lines
-            .next()
-            .ok_or_else(|| err("empty file: expected a header line of column names".into()))?;
-        let names: Vec<String> = header.split(',').map(|s| s.trim().to_string()).collect();
-        for (c, n) in names.iter().enumerate() {
-            if !required.contains(&n.as_str()) && !optional.contains(&n.as_str()) {
-                let mut known: Vec<&str> = required.to_vec();
-                known.extend_from_slice(optional);
-                return Err(err(format!(
-                    "line {hline}, column {}: unknown column '{n}' (this trial has {})",
-                    c + 1,
-                    known.join(", ")
-                )));
-            }
-            if names[..c].contains(n) {
-                return Err(err(format!(
-                    "line {hline}, column {}: column '{n}' appears twice",
-                    c + 1
-                )));
-            }
+        let t = TextTable::parse(text, None, &rules)?;
+        if t.rows.is_empty() {
+            return Err(t.error("no data rows after the header".into()));
         }
-        for r in required {
-            if !names.iter().any(|n| n == r) {
-                return Err(err(format!(
-                    "line {hline}: missing column '{r}' (the header has {})",
-                    names.join(", ")
-                )));
-            }
-        }
-        let mut columns = vec![Vec::new(); names.len()];
-        for (ln, line) in lines {
-            let fields: Vec<&str> = line.split(',').map(str::trim).collect();
-            if fields.len() != names.len() {
-                return Err(err(format!(
-                    "line {ln}: {} fields, the header has {} columns",
-                    fields.len(),
-                    names.len()
-                )));
-            }
-            for (c, f) in fields.iter().enumerate() {
-                let v: f64 = f
-                    .parse()
-                    .ok()
-                    .filter(|v: &f64| v.is_finite())
-                    .ok_or_else(|| {
-                        err(format!(
-                            "line {ln}, column {} ('{}'): '{f}' is not a finite number",
-                            c + 1,
-                            names[c]
-                        ))
-                    })?;
-                columns[c].push(v);
-            }
-        }
-        if columns.first().is_none_or(Vec::is_empty) {
-            return Err(err("no data rows after the header".into()));
-        }
-        Ok(Table { names, columns })
+        Ok(Table {
+            columns: t.columns(TextTable::number)?,
+            names: t.names,
+        })
     }
 
     /// Reads and parses a file; errors name it.
@@ -174,7 +121,7 @@ mod tests {
         let e = Table::parse("a_s,b_m\n1\n", &["a_s", "b_m"], &[])
             .unwrap_err()
             .to_string();
-        assert!(e.contains("line 2: 1 fields"), "{e}");
+        assert!(e.contains("line 2: 1 values"), "{e}");
         let t = Table::parse("# c\na_s,b_m\n1,2\n\n3,4.5\n", &["a_s", "b_m"], &[]).unwrap();
         assert_eq!(t.col("b_m").unwrap(), &[2.0, 4.5]);
     }

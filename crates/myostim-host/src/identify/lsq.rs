@@ -308,40 +308,20 @@ fn identifiability<const N: usize>(
             )));
         }
     }
-    // Invert the normalised matrix (unit diagonal) by Gauss–Jordan with pivoting on
-    // the diagonal; a vanishing pivot means two parameters are confounded.
+    // Invert the normalised matrix (unit diagonal) by Cholesky; a vanishing pivot
+    // means two parameters are confounded.
     let mut a = [[0.0; N]; N];
     for i in 0..N {
         for k in 0..N {
             a[i][k] = h[i][k] / (h[i][i] * h[k][k]).sqrt();
         }
     }
-    let mut inv = [[0.0; N]; N];
-    for (i, row) in inv.iter_mut().enumerate() {
-        row[i] = 1.0;
-    }
-    for col in 0..N {
-        let piv = a[col][col];
-        if piv.is_nan() || piv.abs() <= 1e-12 {
-            return Err(Error::Identification(format!(
-                "{}: confounded with the other fitted parameters in this trial (the data determine only a combination of them)",
-                names[col]
-            )));
-        }
-        for k in 0..N {
-            a[col][k] /= piv;
-            inv[col][k] /= piv;
-        }
-        for i in 0..N {
-            if i != col {
-                let f = a[i][col];
-                for k in 0..N {
-                    a[i][k] -= f * a[col][k];
-                    inv[i][k] -= f * inv[col][k];
-                }
-            }
-        }
-    }
+    let inv = crate::linalg::spd_inverse(&a, 1e-12).map_err(|col| {
+        Error::Identification(format!(
+            "{}: confounded with the other fitted parameters in this trial (the data determine only a combination of them)",
+            names[col]
+        ))
+    })?;
     for (i, row) in inv.iter().enumerate() {
         // The variance inflation factor: how much the correlation with the other
         // parameters inflates this one's variance.

@@ -3,9 +3,9 @@
 
 use std::path::{Path, PathBuf};
 
-use serde_json::Value;
-
 use super::{short, Bars, Columns, Figure, Panel, Series, Style};
+use crate::coactuation::output::{self, CycleSummary, FatigueSummary};
+pub use crate::coactuation::output::{CYCLE_SUMMARY, FATIGUE_SUMMARY};
 use crate::{Error, Result};
 
 fn table_error(origin: &Path, message: impl Into<String>) -> Error {
@@ -15,126 +15,26 @@ fn table_error(origin: &Path, message: impl Into<String>) -> Error {
     }
 }
 
-/// A synthesis report (`myostim synthesize --report`) with its `series`.
-#[derive(Debug, Clone, PartialEq)]
-pub struct SynthesisReport {
-    /// The strategy's name (`tracking`, …).
-    pub strategy: String,
-    /// How the solver ended (`converged`, …).
-    pub status: String,
-    /// E_art (W), E_mus (dimensionless), mean and max R_co (0–1), NRMSD (%; `None`
-    /// without a reference), final angle (degrees).
-    pub e_art_w: f64,
-    /// E_mus (dimensionless).
-    pub e_mus: f64,
-    /// Mean R_co (0–1).
-    pub mean_r_co: f64,
-    /// Peak R_co (0–1).
-    pub max_r_co: f64,
-    /// NRMSD (%); `None` without a reference.
-    pub nrmsd_percent: Option<f64>,
-    /// Final knee flexion (degrees).
-    pub final_angle_deg: f64,
-    /// The series: `t_s`, `knee_flexion_deg`, `reference_knee_flexion_deg` (if any),
-    /// `R_co`, torques, `<muscle>_pulse_width_us`.
-    pub series: Columns,
+/// A synthesis report (`myostim synthesize --report`), as the synthesis writes it.
+pub use crate::synthesis::report::Report as SynthesisReport;
+
+/// The report's times (s).
+fn t(r: &SynthesisReport) -> Vec<f64> {
+    r.series.t_s.clone()
 }
 
-impl SynthesisReport {
-    /// Reads the report file at `path`.
-    pub fn read(path: &Path) -> Result<Self> {
-        Self::from_json(&read_json(path)?, path)
-    }
+/// The report's series `name`, if it has it.
+fn get(r: &SynthesisReport, name: &str) -> Option<Vec<f64>> {
+    r.series
+        .columns()
+        .into_iter()
+        .find(|(n, _)| n == name)
+        .map(|(_, c)| c.to_vec())
+}
 
-    /// Reads a report from its JSON value; `origin` names the file in errors.
-    pub fn from_json(v: &Value, origin: &Path) -> Result<Self> {
-        let crit = v
-            .get("criteria")
-            .ok_or_else(|| table_error(origin, "synthesis report without 'criteria'"))?;
-        let num = |key: &str| -> Result<f64> {
-            crit.get(key).and_then(Value::as_f64).ok_or_else(|| {
-                table_error(origin, format!("criteria.{key}: missing or not a number"))
-            })
-        };
-        let text = |key: &str| -> Result<String> {
-            v.get(key)
-                .and_then(Value::as_str)
-                .map(str::to_string)
-                .ok_or_else(|| table_error(origin, format!("{key}: missing or not text")))
-        };
-        let series = v.get("series").and_then(Value::as_object).ok_or_else(|| {
-            table_error(
-                origin,
-                "synthesis report without 'series' (written by an older myostim: run \
-                 `myostim synthesize --report` again)",
-            )
-        })?;
-        let mut cols = Vec::new();
-        for (name, c) in series {
-            match c {
-                Value::Array(a) => {
-                    let mut col = Vec::with_capacity(a.len());
-                    for (i, x) in a.iter().enumerate() {
-                        col.push(match x {
-                            Value::Null => f64::NAN,
-                            _ => x.as_f64().ok_or_else(|| {
-                                table_error(origin, format!("series.{name}[{i}]: not a number"))
-                            })?,
-                        });
-                    }
-                    cols.push((name.clone(), col));
-                }
-                Value::Null | Value::Number(_) => {}
-                _ => return Err(table_error(origin, format!("series.{name}: not an array"))),
-            }
-        }
-        let series = Columns(cols);
-        let n = series
-            .get("t_s")
-            .ok_or_else(|| table_error(origin, "series.t_s: missing"))?
-            .len();
-        for need in ["knee_flexion_deg", "R_co"] {
-            if series.get(need).is_none() {
-                return Err(table_error(origin, format!("series.{need}: missing")));
-            }
-        }
-        if let Some((name, c)) = series.0.iter().find(|(_, c)| c.len() != n) {
-            return Err(table_error(
-                origin,
-                format!("series.{name}: {} values, series.t_s has {n}", c.len()),
-            ));
-        }
-        Ok(SynthesisReport {
-            strategy: text("strategy")?,
-            status: text("status")?,
-            e_art_w: num("E_art_W")?,
-            e_mus: num("E_mus")?,
-            mean_r_co: num("mean_R_co")?,
-            max_r_co: num("max_R_co")?,
-            nrmsd_percent: crit.get("NRMSD_percent").and_then(Value::as_f64),
-            final_angle_deg: num("final_angle_deg")?,
-            series,
-        })
-    }
-
-    fn t(&self) -> Vec<f64> {
-        self.series.get("t_s").unwrap_or(&[]).to_vec()
-    }
-
-    fn col(&self, name: &str) -> Vec<f64> {
-        self.series.get(name).unwrap_or(&[]).to_vec()
-    }
-
-    fn widths(&self) -> Vec<(String, Vec<f64>)> {
-        self.series
-            .0
-            .iter()
-            .filter_map(|(n, c)| {
-                n.strip_suffix("_pulse_width_us")
-                    .map(|m| (m.to_string(), c.clone()))
-            })
-            .collect()
-    }
+/// The report's series `name`, empty if it has none.
+fn col(r: &SynthesisReport, name: &str) -> Vec<f64> {
+    get(r, name).unwrap_or_default()
 }
 
 const CRITERIA_HEADER: [&str; 7] = [
@@ -151,25 +51,25 @@ fn criteria_row(r: &SynthesisReport) -> Vec<String> {
     vec![
         r.strategy.clone(),
         r.status.clone(),
-        short(r.e_art_w),
-        short(r.e_mus),
-        short(r.mean_r_co),
-        short(r.max_r_co),
-        r.nrmsd_percent.map_or("–".into(), short),
+        short(r.criteria.e_art_w),
+        short(r.criteria.e_mus),
+        short(r.criteria.mean_r_co),
+        short(r.criteria.max_r_co),
+        r.criteria.nrmsd_percent.map_or("–".into(), short),
     ]
 }
 
 /// One report (paper 1 Fig. 3 and 5): its criteria, the knee angle against its
 /// reference, R_co(t), the two muscles' torques and pulse widths over time.
 pub fn synthesis_figure(r: &SynthesisReport, title: &str) -> Figure {
-    let t = r.t();
+    let t = t(r);
     let mut angle = vec![Series::new(
         "knee flexion",
         t.clone(),
-        r.col("knee_flexion_deg"),
+        col(r, "knee_flexion_deg"),
         Style::Line,
     )];
-    let reference = r.col("reference_knee_flexion_deg");
+    let reference = col(r, "reference_knee_flexion_deg");
     if reference.iter().any(|x| x.is_finite()) {
         angle.push(Series::new(
             "reference",
@@ -181,31 +81,31 @@ pub fn synthesis_figure(r: &SynthesisReport, title: &str) -> Figure {
     let mut header: Vec<String> = CRITERIA_HEADER.iter().map(|s| s.to_string()).collect();
     header.push("final (deg)".into());
     let mut row = criteria_row(r);
-    row.push(short(r.final_angle_deg));
+    row.push(short(r.criteria.final_angle_deg));
     let mut panels = vec![
         Panel::table("criteria (paper 1 eqs. 15–17, 19)", vec![header, row]),
         Panel::lines("knee flexion (deg)", angle),
         Panel::lines(
             "co-contraction R_co (0–1)",
-            vec![Series::new("R_co", t.clone(), r.col("R_co"), Style::Line)],
+            vec![Series::new("R_co", t.clone(), col(r, "R_co"), Style::Line)],
         )
         .including(&[0.0, 1.0]),
     ];
     let torques: Vec<Series> = ["quadriceps", "hamstrings"]
         .iter()
         .filter_map(|m| {
-            r.series
-                .get(&format!("{m}_torque_N_m"))
-                .map(|c| Series::new(*m, t.clone(), c.to_vec(), Style::Line))
+            get(r, &format!("{m}_torque_N_m")).map(|c| Series::new(*m, t.clone(), c, Style::Line))
         })
         .collect();
     if !torques.is_empty() {
         panels.push(Panel::lines("muscle torque (N·m)", torques));
     }
     let widths: Vec<Series> = r
-        .widths()
-        .into_iter()
-        .map(|(m, w)| Series::new(m, t.clone(), w, Style::Step))
+        .series
+        .pulse_width_us
+        .0
+        .iter()
+        .map(|(m, w)| Series::new(m.clone(), t.clone(), w.clone(), Style::Step))
         .collect();
     if !widths.is_empty() {
         panels.push(Panel::lines("pulse width (µs)", widths).including(&[0.0]));
@@ -245,23 +145,22 @@ pub fn synthesis_comparison_figure(reports: &[SynthesisReport], title: &str) -> 
             .iter()
             .zip(&names)
             .zip(normalised_energies(reports))
-            .map(|((r, n), (art, mus))| (n.clone(), vec![art, mus, r.mean_r_co]))
+            .map(|((r, n), (art, mus))| (n.clone(), vec![art, mus, r.criteria.mean_r_co]))
             .collect(),
     };
-    let per = |col: &str, style: Style| -> Vec<Series> {
+    let per = |name: &str, style: Style| -> Vec<Series> {
         reports
             .iter()
             .zip(&names)
-            .map(|(r, n)| Series::new(n.clone(), r.t(), r.col(col), style))
+            .map(|(r, n)| Series::new(n.clone(), t(r), col(r, name), style))
             .collect()
     };
     let widths: Vec<Series> = reports
         .iter()
         .zip(&names)
         .filter_map(|(r, n)| {
-            r.series
-                .get("quadriceps_pulse_width_us")
-                .map(|w| Series::new(n.clone(), r.t(), w.to_vec(), Style::Step))
+            get(r, "quadriceps_pulse_width_us")
+                .map(|w| Series::new(n.clone(), t(r), w, Style::Step))
         })
         .collect();
     let mut panels = vec![
@@ -338,38 +237,29 @@ pub struct CoactFatigue {
     pub fes: Option<(Columns, String)>,
 }
 
-/// The JSON file `path`; an error names it.
 /// E_art and E_mus of each report divided by their largest over `reports` (0 where that
 /// largest is 0), as paper 1 Fig. 5b shows them.
 pub fn normalised_energies(reports: &[SynthesisReport]) -> Vec<(f64, f64)> {
-    let max_art = reports.iter().map(|r| r.e_art_w).fold(0.0, f64::max);
-    let max_mus = reports.iter().map(|r| r.e_mus).fold(0.0, f64::max);
-    let norm = |x: f64, m: f64| if m > 0.0 { x / m } else { 0.0 };
-    reports
+    let e: Vec<(f64, f64)> = reports
         .iter()
-        .map(|r| (norm(r.e_art_w, max_art), norm(r.e_mus, max_mus)))
-        .collect()
+        .map(|r| (r.criteria.e_art_w, r.criteria.e_mus))
+        .collect();
+    normalise_energies(&e)
 }
 
-pub(super) fn read_json(path: &Path) -> Result<Value> {
-    let text = crate::io::read_text(path)?;
-    serde_json::from_str(&text).map_err(|e| table_error(path, format!("not valid JSON: {e}")))
+/// Pairs (E_art, E_mus) each divided by the largest of its kind (0 where that largest
+/// is 0): [`normalised_energies`] of reports, or of any syntheses (Python's).
+pub fn normalise_energies(e: &[(f64, f64)]) -> Vec<(f64, f64)> {
+    let max_art = e.iter().map(|p| p.0).fold(0.0, f64::max);
+    let max_mus = e.iter().map(|p| p.1).fold(0.0, f64::max);
+    let norm = |x: f64, m: f64| if m > 0.0 { x / m } else { 0.0 };
+    e.iter()
+        .map(|&(a, m)| (norm(a, max_art), norm(m, max_mus)))
+        .collect()
 }
 
 fn read_csv(path: &Path) -> Result<Columns> {
     Columns::parse_csv(&crate::io::read_text(path)?, path)
-}
-
-fn names(v: &Value, key: &str, field: &str, origin: &Path) -> Result<Vec<String>> {
-    v.get(key)
-        .and_then(Value::as_array)
-        .map(|a| {
-            a.iter()
-                .filter_map(|x| x.get(field).and_then(Value::as_str).map(str::to_string))
-                .collect::<Vec<_>>()
-        })
-        .filter(|n| !n.is_empty())
-        .ok_or_else(|| table_error(origin, format!("{key}: missing, or without {field} names")))
 }
 
 fn need(c: &Columns, name: &str, origin: &Path) -> Result<()> {
@@ -378,19 +268,30 @@ fn need(c: &Columns, name: &str, origin: &Path) -> Result<()> {
         .ok_or_else(|| table_error(origin, format!("no column '{name}'")))
 }
 
-/// The summary file of a cycle run.
-pub const CYCLE_SUMMARY: &str = "summary.json";
-/// The summary file of a fatigue run.
-pub const FATIGUE_SUMMARY: &str = "fatigue_summary.json";
+/// Names, or an error when there are none.
+fn some_names(names: Vec<String>, what: &str, origin: &Path) -> Result<Vec<String>> {
+    if names.is_empty() {
+        return Err(table_error(origin, format!("{what}: none listed")));
+    }
+    Ok(names)
+}
 
 impl CoactCycle {
     /// Reads the directory `dir`.
     pub fn load(dir: &Path) -> Result<Self> {
+        let s = CycleSummary::read(dir)?;
         let sp = dir.join(CYCLE_SUMMARY);
-        let s = read_json(&sp)?;
-        let joints = names(&s, "joints", "joint", &sp)?;
-        let muscles = names(&s, "muscles", "muscle", &sp)?;
-        let op = dir.join("orthosis.csv");
+        let joints = some_names(
+            s.joints.iter().map(|j| j.joint.clone()).collect(),
+            "joints",
+            &sp,
+        )?;
+        let muscles = some_names(
+            s.muscles.iter().map(|m| m.muscle.clone()).collect(),
+            "muscles",
+            &sp,
+        )?;
+        let op = dir.join(output::ORTHOSIS_CSV);
         let orthosis = read_csv(&op)?;
         need(&orthosis, "pct", &op)?;
         for j in &joints {
@@ -398,18 +299,14 @@ impl CoactCycle {
                 need(&orthosis, &format!("{j}_{part}_Nm"), &op)?;
             }
         }
-        let ap = dir.join("activations.csv");
+        let ap = dir.join(output::ACTIVATIONS_CSV);
         let activations = read_csv(&ap)?;
         need(&activations, "pct", &ap)?;
         for m in &muscles {
             need(&activations, m, &ap)?;
         }
-        let fes_unit = s
-            .get("fes_unit")
-            .and_then(Value::as_str)
-            .map(str::to_string);
-        let fp = dir.join("fes.csv");
-        let fes = match (&fes_unit, fp.exists()) {
+        let fp = dir.join(output::FES_CSV);
+        let fes = match (&s.fes_unit, fp.exists()) {
             (Some(u), true) => {
                 let f = read_csv(&fp)?;
                 for m in &muscles {
@@ -419,28 +316,15 @@ impl CoactCycle {
             }
             _ => None,
         };
-        let orthosis_share = s
-            .get("joints")
-            .and_then(Value::as_array)
-            .map(|a| {
-                a.iter()
-                    .map(|j| j.get("orthosis_share").and_then(Value::as_f64))
-                    .collect()
-            })
-            .unwrap_or_default();
         Ok(CoactCycle {
-            cost: s
-                .get("cost")
-                .and_then(Value::as_str)
-                .unwrap_or("?")
-                .to_string(),
+            orthosis_share: s.joints.iter().map(|j| j.orthosis_share).collect(),
+            cost: s.cost,
             joints,
             muscles,
-            fes_unit,
+            fes_unit: s.fes_unit,
             orthosis,
             activations,
             fes,
-            orthosis_share,
         })
     }
 }
@@ -448,26 +332,23 @@ impl CoactCycle {
 impl CoactFatigue {
     /// Reads the directory `dir`.
     pub fn load(dir: &Path) -> Result<Self> {
+        let s = FatigueSummary::read(dir)?;
         let sp = dir.join(FATIGUE_SUMMARY);
-        let s = read_json(&sp)?;
-        let joints = names(&s, "orthosis_share_first_cycle", "joint", &sp)?;
-        let uint = |k: &str| -> Result<usize> {
-            s.get(k)
-                .and_then(Value::as_u64)
-                .map(|x| x as usize)
-                .ok_or_else(|| table_error(&sp, format!("{k}: missing or not a whole number")))
-        };
-        let cycles = uint("cycles")?;
-        let unsolved_frames = uint("unsolved_frames")?;
-        let period_s = s
-            .get("period_s")
-            .and_then(Value::as_f64)
-            .filter(|p| *p > 0.0)
-            .ok_or_else(|| table_error(&sp, "period_s: missing or not a positive number"))?;
-        if cycles == 0 {
+        let joints = some_names(
+            s.orthosis_share_first_cycle
+                .iter()
+                .map(|j| j.joint.clone())
+                .collect(),
+            "orthosis_share_first_cycle",
+            &sp,
+        )?;
+        if !(s.period_s > 0.0) {
+            return Err(table_error(&sp, "period_s: not a positive number"));
+        }
+        if s.cycles == 0 {
             return Err(table_error(&sp, "cycles: 0"));
         }
-        let cp = dir.join("fatigue_cycles.csv");
+        let cp = dir.join(output::FATIGUE_CYCLES_CSV);
         let cycle_table = read_csv(&cp)?;
         for c in ["start_s", "mean_activation", "mean_psi"] {
             need(&cycle_table, c, &cp)?;
@@ -475,7 +356,7 @@ impl CoactFatigue {
         for j in &joints {
             need(&cycle_table, &format!("{j}_orthosis_share"), &cp)?;
         }
-        let op = dir.join("fatigue_orthosis.csv");
+        let op = dir.join(output::FATIGUE_ORTHOSIS_CSV);
         let orthosis = read_csv(&op)?;
         need(&orthosis, "t_s", &op)?;
         for j in &joints {
@@ -483,7 +364,7 @@ impl CoactFatigue {
                 need(&orthosis, &format!("{j}_{part}_Nm"), &op)?;
             }
         }
-        let fp = dir.join("fatigue_fes.csv");
+        let fp = dir.join(output::FATIGUE_FES_CSV);
         // The muscles and the unit come from the FES table's columns (`<muscle>_<unit>`
         // then `<muscle>_reach`), or from the activations' header without it.
         let (muscles, fes) = if fp.exists() {
@@ -508,7 +389,7 @@ impl CoactFatigue {
             }
             (reach, Some((f, unit)))
         } else {
-            let ap = dir.join("fatigue_activations.csv");
+            let ap = dir.join(output::FATIGUE_ACTIVATIONS_CSV);
             let a = read_csv(&ap)?;
             let m =
                 a.0.iter()
@@ -518,19 +399,11 @@ impl CoactFatigue {
             (m, None)
         };
         Ok(CoactFatigue {
-            model: s
-                .get("model")
-                .and_then(Value::as_str)
-                .unwrap_or("?")
-                .to_string(),
-            cost: s
-                .get("cost")
-                .and_then(Value::as_str)
-                .unwrap_or("?")
-                .to_string(),
-            cycles,
-            period_s,
-            unsolved_frames,
+            model: s.model,
+            cost: s.cost,
+            cycles: s.cycles,
+            period_s: s.period_s,
+            unsolved_frames: s.unsolved_frames,
             joints,
             muscles,
             cycle_table,
@@ -801,6 +674,7 @@ pub fn coact_dir(path: &Path) -> Option<(PathBuf, bool, bool)> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use serde_json::Value;
 
     fn cols(v: &[(&str, Vec<f64>)]) -> Columns {
         Columns(v.iter().map(|(n, c)| (n.to_string(), c.clone())).collect())
@@ -827,7 +701,7 @@ mod tests {
             v["series"]["reference_knee_flexion_deg"] = Value::Null;
             v["criteria"]["NRMSD_percent"] = Value::Null;
         }
-        SynthesisReport::from_json(&v, Path::new("r.json")).unwrap()
+        SynthesisReport::from_value(v, Path::new("r.json")).unwrap()
     }
 
     /// Fig. 5b's normalisation: each energy over its largest; 0 where all are 0.

@@ -127,25 +127,6 @@ pub fn criteria(traj: &Trajectory, reference: Option<&Reference>) -> Criteria {
     }
 }
 
-impl Criteria {
-    /// As a JSON object with unit-carrying keys.
-    pub fn to_json(&self) -> serde_json::Value {
-        serde_json::json!({
-            "E_art_W": self.e_art_w,
-            "E_mus": self.e_mus,
-            "mean_R_co": self.mean_r_co,
-            "max_R_co": self.max_r_co,
-            "NRMSD_percent": self.nrmsd_percent,
-            "rms_error_deg": self.rms_error_deg,
-            "final_angle_deg": self.final_angle_deg,
-            "final_velocity_deg_s": self.final_velocity_deg_s,
-            "min_angle_deg": self.angle_range_deg.0,
-            "max_angle_deg": self.angle_range_deg.1,
-            "max_speed_deg_s": self.max_speed_deg_s,
-        })
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

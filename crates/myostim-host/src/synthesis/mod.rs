@@ -39,7 +39,7 @@
 pub mod criteria;
 pub mod problem;
 pub mod reference;
-mod report;
+pub mod report;
 pub mod solver;
 
 use myostim_core::knee::KneeParams;
@@ -1132,52 +1132,6 @@ const PATH_STRIDE: usize = 5;
 /// exactly 0 is no pulse (the model jumps there: α(0⁺) > 0); which samples are off is
 /// decided by the polish rounds of [`synthesize`].
 pub const MIN_WIDTH_US: f64 = 1.0;
-
-impl Synthesis {
-    /// The report as JSON: settings, status, criteria, widths, supervisor, history and
-    /// the time series ([`Synthesis::report_series`]).
-    pub fn report_json(&self) -> serde_json::Value {
-        serde_json::json!({
-            "strategy": self.strategy.name(),
-            "weights": {"w_err": self.weights.w_err, "w_q": self.weights.w_q, "w_h": self.weights.w_h},
-            "status": self.status.name(),
-            "iterations": self.iterations,
-            "cost": self.cost,
-            "constraint_violation_tolerances": self.violation,
-            "simulations": {"with_derivatives": self.evaluations.0, "values_only": self.evaluations.1},
-            "qp_seconds": self.qp_seconds,
-            "criteria": self.criteria.to_json(),
-            "end_conditions_met": self.end_conditions_met,
-            "pulse_width_max_us": self.pw_max_us,
-            "quadriceps_pulse_width_us": self.pulse_widths_us[0],
-            "hamstrings_pulse_width_us": self.pulse_widths_us[1],
-            "supervisor": {
-                "pulses": self.supervisor.pulses,
-                "clamped_or_rate_limited": self.supervisor.clamps,
-                "refused": self.supervisor.refusals,
-            },
-            "zero_width_polish": self.polish.map(|p| serde_json::json!({
-                "first_cost": p.first.0,
-                "first_violation_tolerances": p.first.1,
-                "polished_cost": p.polished.0,
-                "polished_violation_tolerances": p.polished.1,
-                "polished_samples_off": p.samples_off,
-                "kept": if p.kept_polished { "polished" } else { "first" },
-            })),
-            "energy_optimal_reference": self.energy_optimal.as_ref().map(|e| serde_json::json!({
-                "coefficients": e.coefficients,
-                "F_traj_quintic_J": e.f_traj_quintic_j,
-                "F_traj_J": e.f_traj_j,
-                "iterations": e.iterations,
-            })),
-            "history": self.history.iter().map(|h| serde_json::json!({
-                "iteration": h.iteration, "cost": h.cost, "violation": h.violation,
-                "step": h.step, "radius": h.radius, "penalty": h.penalty, "accepted": h.accepted,
-            })).collect::<Vec<_>>(),
-            "series": self.report_series(),
-        })
-    }
-}
 
 #[cfg(test)]
 mod tests {
