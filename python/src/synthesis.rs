@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use myostim_host::synthesis::report::Report;
+use myostim_host::synthesis::report::{Report, ReportCriteria};
 use myostim_host::synthesis::{self, CostFunction, Strategy, Synthesis, SynthesisOptions, Weights};
 use numpy::{AllowTypeChange, PyArray1, PyArrayLike1};
 use pyo3::prelude::*;
@@ -82,17 +82,7 @@ fn result<'py>(py: Python<'py>, s: Synthesis) -> PyResult<Bound<'py, PyDict>> {
             .as_ref()
             .map(|r| PyArray1::from_slice(py, &r.angle_deg)),
     )?;
-    let c = &s.criteria;
-    let crit = PyDict::new(py);
-    crit.set_item("E_art_W", c.e_art_w)?;
-    crit.set_item("E_mus", c.e_mus)?;
-    crit.set_item("mean_R_co", c.mean_r_co)?;
-    crit.set_item("max_R_co", c.max_r_co)?;
-    crit.set_item("NRMSD_percent", c.nrmsd_percent)?;
-    crit.set_item("rms_error_deg", c.rms_error_deg)?;
-    crit.set_item("final_angle_deg", c.final_angle_deg)?;
-    crit.set_item("final_velocity_deg_s", c.final_velocity_deg_s)?;
-    crit.set_item("max_speed_deg_s", c.max_speed_deg_s)?;
+    let crit = criteria_dict(py, &(&s.criteria).into())?;
     crit.set_item(
         "R_co",
         PyArray1::from_vec(py, synthesis::criteria::r_co_series(&s.trajectory)),
@@ -243,14 +233,10 @@ impl SynthesisCost {
     }
 }
 
-/// A synthesis report as the host reads it: `strategy`, `status`, `criteria` (the
-/// file's keys) and `series` (name → array; `reference_knee_flexion_deg` None without
-/// a reference).
-fn report_dict<'py>(py: Python<'py>, r: &Report) -> PyResult<Bound<'py, PyDict>> {
-    let out = PyDict::new(py);
-    out.set_item("strategy", &r.strategy)?;
-    out.set_item("status", &r.status)?;
-    let c = &r.criteria;
+/// The criteria under the report's keys (E_art_W, E_mus, mean_R_co, max_R_co,
+/// NRMSD_percent, rms_error_deg, final_angle_deg, final_velocity_deg_s, min_angle_deg,
+/// max_angle_deg, max_speed_deg_s).
+fn criteria_dict<'py>(py: Python<'py>, c: &ReportCriteria) -> PyResult<Bound<'py, PyDict>> {
     let crit = PyDict::new(py);
     crit.set_item("E_art_W", c.e_art_w)?;
     crit.set_item("E_mus", c.e_mus)?;
@@ -263,7 +249,17 @@ fn report_dict<'py>(py: Python<'py>, r: &Report) -> PyResult<Bound<'py, PyDict>>
     crit.set_item("min_angle_deg", c.min_angle_deg)?;
     crit.set_item("max_angle_deg", c.max_angle_deg)?;
     crit.set_item("max_speed_deg_s", c.max_speed_deg_s)?;
-    out.set_item("criteria", crit)?;
+    Ok(crit)
+}
+
+/// A synthesis report as the host reads it: `strategy`, `status`, `criteria` (the
+/// file's keys) and `series` (name → array; `reference_knee_flexion_deg` None without
+/// a reference).
+fn report_dict<'py>(py: Python<'py>, r: &Report) -> PyResult<Bound<'py, PyDict>> {
+    let out = PyDict::new(py);
+    out.set_item("strategy", &r.strategy)?;
+    out.set_item("status", &r.status)?;
+    out.set_item("criteria", criteria_dict(py, &r.criteria)?)?;
     let series = PyDict::new(py);
     series.set_item("reference_knee_flexion_deg", py.None())?;
     for (name, col) in r.series.columns() {

@@ -1,11 +1,10 @@
-//! The host's dense linear algebra: two small symmetric positive definite kernels,
-//! the inverse of the identification's normalised Gauss–Newton matrix
-//! ([`spd_inverse`], nalgebra's `Cholesky`) and the co-actuation's dual Newton systems
-//! ([`cholesky_solve`], hand-written where nalgebra is slower: see its comment). The
-//! benchmark `cargo bench -p myostim-benches --bench linalg` runs each beside the
-//! other implementation.
+//! The host's dense linear algebra on nalgebra: two small symmetric positive definite
+//! kernels, the inverse of the identification's normalised Gauss–Newton matrix
+//! ([`spd_inverse`]) and the co-actuation's dual Newton systems ([`spd_solve`]), both
+//! by nalgebra's `Cholesky`. The benchmark `cargo bench -p myostim-benches --bench
+//! linalg` runs each beside the hand-written kernel it replaced.
 
-use nalgebra::{Cholesky, SMatrix};
+use nalgebra::{Cholesky, DMatrix, DVectorViewMut, Matrix3, SMatrix, Vector3};
 
 /// The inverse of the symmetric positive definite `N×N` matrix `a` (row-major; only
 /// its lower triangle is read), by a Cholesky factorisation.
@@ -15,10 +14,11 @@ use nalgebra::{Cholesky, SMatrix};
 /// a number: column `j` is, to within `tol`, a combination of the columns before it.
 /// These are the pivots of a Gauss–Jordan inversion pivoting on the diagonal in order.
 ///
-/// nalgebra rather than a hand-written kernel although it is slower per call (`cargo
-/// bench -p myostim-benches --bench linalg`: 350 ns against 37 ns for Gauss–Jordan at
-/// N = 3, 600 against 88 ns at N = 4): it runs once per identification fit, whose
-/// simulations take milliseconds, so the difference is not measurable there.
+/// nalgebra rather than the former hand-written Gauss–Jordan kernel although it is
+/// slower per call (`cargo bench -p myostim-benches --bench linalg`, criterion's
+/// median on the shared 2-core machine: 52 ns against 27 ns at N = 3, 118 against
+/// 56 ns at N = 4): it runs once per identification fit, whose simulations take
+/// milliseconds, so a difference of some 0.1 µs per fit is not measurable there.
 // `!(p > tol)` is true for NaN too.
 #[allow(clippy::neg_cmp_op_on_partial_ord)]
 pub fn spd_inverse<const N: usize>(
@@ -43,51 +43,23 @@ pub fn spd_inverse<const N: usize>(
 }
 
 /// Solves `H·y = rhs` in place for a symmetric positive definite `m×m` H whose lower
-/// triangle is stored row-major in `h` (destroyed): Cholesky, then the two triangular
-/// solves. False if a pivot is not positive (H not positive definite, or not finite).
-///
-/// Hand-written, not nalgebra: this is the co-actuation's dual Newton step (m = 3
-/// joints, every Newton step of every frame), where nalgebra is slower.
-/// `cargo bench -p myostim-benches --bench linalg -- --warm-up-time 1
-/// --measurement-time 3` (2 vCPU, shared; criterion's median, H filled from 18
-/// variables then solved): this kernel 373 ns, nalgebra's `Cholesky` on a reused
-/// `DMatrix` 572 ns, on a stack `Matrix3` see `docs/perf-consol.txt`. A cycle of CF1
-/// takes about 0.2 ms for 101 frames, so 0.2 µs more per step would be 10–30 % more.
-// Index loops read as the factorisation's formulas; `!(d > 0)` is true for NaN too.
-#[allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
-pub fn cholesky_solve(h: &mut [f64], m: usize, rhs: &mut [f64]) -> bool {
-    for j in 0..m {
-        let mut d = h[j * m + j];
-        for k in 0..j {
-            d -= h[j * m + k] * h[j * m + k];
-        }
-        if !(d > 0.0) {
+/// triangle is stored row-major in `h` (the upper triangle is not read): nalgebra's
+/// Cholesky factorisation, on a stack `Matrix3` for the co-actuation's 3 joints (no
+/// allocation), on a `DMatrix` otherwise. False if a pivot is not positive (H not
+/// positive definite, or not finite).
+pub fn spd_solve(h: &[f64], m: usize, rhs: &mut [f64]) -> bool {
+    if m == 3 {
+        let Some(chol) = Cholesky::new(Matrix3::from_row_slice(&h[..9])) else {
             return false;
-        }
-        let d = d.sqrt();
-        h[j * m + j] = d;
-        for i in j + 1..m {
-            let mut s = h[i * m + j];
-            for k in 0..j {
-                s -= h[i * m + k] * h[j * m + k];
-            }
-            h[i * m + j] = s / d;
-        }
+        };
+        let y = chol.solve(&Vector3::new(rhs[0], rhs[1], rhs[2]));
+        rhs[..3].copy_from_slice(y.as_slice());
+        return true;
     }
-    for i in 0..m {
-        let mut s = rhs[i];
-        for k in 0..i {
-            s -= h[i * m + k] * rhs[k];
-        }
-        rhs[i] = s / h[i * m + i];
-    }
-    for i in (0..m).rev() {
-        let mut s = rhs[i];
-        for k in i + 1..m {
-            s -= h[k * m + i] * rhs[k];
-        }
-        rhs[i] = s / h[i * m + i];
-    }
+    let Some(chol) = Cholesky::new(DMatrix::from_row_slice(m, m, &h[..m * m])) else {
+        return false;
+    };
+    chol.solve_mut(&mut DVectorViewMut::from_slice(&mut rhs[..m], m));
     true
 }
 
@@ -96,6 +68,7 @@ mod tests {
     use super::*;
 
     #[test]
+    #[allow(clippy::needless_range_loop)]
     fn the_inverse_of_a_correlation_matrix() {
         let a = [[1.0, 0.5, 0.0], [0.5, 1.0, 0.25], [0.0, 0.25, 1.0]];
         let inv = spd_inverse(&a, 1e-12).unwrap();
@@ -121,14 +94,21 @@ mod tests {
 
     #[test]
     fn a_system_solves_and_reports_a_non_positive_pivot() {
-        // H = [[4, 2], [2, 3]] (lower triangle), H·y = (2, 1) → y = (0.5, 0).
-        let mut h = [4.0, 0.0, 2.0, 3.0];
+        // H = [[4, 2, 0], [2, 3, 0], [0, 0, 2]] (lower triangle; the upper one is not
+        // read), H·y = (2, 1, 3) → y = (0.5, 0, 1.5); the same 2×2 block alone.
+        let h3 = [4.0, 9.0, 9.0, 2.0, 3.0, 9.0, 0.0, 0.0, 2.0];
+        let mut y = [2.0, 1.0, 3.0];
+        assert!(spd_solve(&h3, 3, &mut y));
+        assert!(
+            (y[0] - 0.5).abs() < 1e-15 && y[1].abs() < 1e-15 && (y[2] - 1.5).abs() < 1e-15,
+            "{y:?}"
+        );
         let mut y = [2.0, 1.0];
-        assert!(cholesky_solve(&mut h, 2, &mut y));
+        assert!(spd_solve(&[4.0, 9.0, 2.0, 3.0], 2, &mut y));
         assert!((y[0] - 0.5).abs() < 1e-15 && y[1].abs() < 1e-15, "{y:?}");
-        let mut h = [1.0, 0.0, 2.0, 1.0];
-        assert!(!cholesky_solve(&mut h, 2, &mut y));
-        let mut h = [f64::NAN];
-        assert!(!cholesky_solve(&mut h, 1, &mut y));
+        assert!(!spd_solve(&[1.0, 0.0, 2.0, 1.0], 2, &mut y));
+        let not_pd = [1.0, 0.0, 0.0, 2.0, 1.0, 0.0, 0.0, 0.0, 1.0];
+        assert!(!spd_solve(&not_pd, 3, &mut [1.0; 3]));
+        assert!(!spd_solve(&[f64::NAN], 1, &mut y));
     }
 }

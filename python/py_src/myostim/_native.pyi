@@ -333,7 +333,8 @@ def synthesize(
     Returns a dict: ``pattern`` (Pattern), ``trajectory`` (columns as
     ``KneeModel.simulate``), ``reference_deg`` (array or None), ``criteria`` (E_art_W,
     E_mus, mean_R_co, max_R_co, R_co array, NRMSD_percent, rms_error_deg,
-    final_angle_deg, final_velocity_deg_s, max_speed_deg_s), ``status`` ("converged",
+    final_angle_deg, final_velocity_deg_s, min_angle_deg, max_angle_deg,
+    max_speed_deg_s), ``status`` ("converged",
     "infeasible", "stalled", "max_iterations", "subproblem_failed"), ``iterations``,
     ``cost``, ``violation`` (in tolerances), ``end_conditions_met`` (strategy 3),
     ``pulse_width_us`` (per muscle), ``supervisor`` (pulses, refused, clamped) and

@@ -26,7 +26,7 @@
 //! which certifies infeasibility or solves. The previous frame's certified λ warm-starts
 //! the next. A step without ascent is never taken: the ridge is raised instead.
 
-use crate::linalg::cholesky_solve;
+use crate::linalg::spd_solve;
 
 /// Newton steps before giving up (the caller then runs Clarabel).
 pub const MAX_NEWTON: u32 = 40;
@@ -131,7 +131,7 @@ impl DualNewton {
             // ∇g = residual = b − A·x(λ) and the generalised Hessian of g is −H, so
             // the Newton step d solves H·d = residual.
             self.step.copy_from_slice(&self.residual);
-            if !cholesky_solve(&mut self.hess, m, &mut self.step) {
+            if !spd_solve(&self.hess, m, &mut self.step) {
                 return None;
             }
             let slope: f64 = (0..m).map(|k| self.residual[k] * self.step[k]).sum();

@@ -342,7 +342,8 @@ impl CoactFatigue {
             "orthosis_share_first_cycle",
             &sp,
         )?;
-        if !(s.period_s > 0.0) {
+        // A NaN period (null in the file) is not positive either.
+        if s.period_s.is_nan() || s.period_s <= 0.0 {
             return Err(table_error(&sp, "period_s: not a positive number"));
         }
         if s.cycles == 0 {
