@@ -17,8 +17,11 @@
 //!   core's simulation gives exact derivatives (synthesis and identification).
 //! * [`synthesis`]: optimal stimulation-pattern synthesis (paper 1's strategies) on
 //!   Clarabel, with exact derivatives of the simulation through dual numbers.
-//! * [`io`]: reading files with errors that name them, and atomic writes (a temporary
-//!   file renamed into place, so that a failed run never leaves a half-written output).
+//! * [`io`]: reading files with errors that name them, and safe outputs (a temporary
+//!   file renamed into place for regular files, devices and FIFOs written in place,
+//!   several outputs all or nothing, temporaries removed on SIGINT/SIGTERM).
+//! * [`progress`]: progress of long steps, reported to a [`progress::Reporter`] that
+//!   the CLI draws as a bar.
 //! * [`muscle`]: Thelen 2003 and Ding-family runs over whole histories; [`invert`]:
 //!   activation → excitation → stimulus, and paper 2's activation scaling fit;
 //!   [`csvtable`]: the numeric CSV tables they read and write.
@@ -38,6 +41,7 @@ pub mod muscle;
 pub mod opensim;
 pub mod pattern;
 pub mod plot;
+pub mod progress;
 pub mod record;
 pub mod simulate;
 pub mod supervise;

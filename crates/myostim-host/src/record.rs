@@ -467,7 +467,9 @@ pub fn record_coactuation(rec: &mut Recorder, s: &CoactuationSeries<'_>) -> Resu
         ids.push(rec.add_channel(&format!("/muscle/{m}/state"), &state)?);
     }
     let t0 = s.t_s.first().copied().unwrap_or(0.0);
+    let task = crate::progress::Task::start("recording frames", n as u64, "frames");
     for k in 0..n {
+        task.set(k as u64);
         let t = s.t_s[k];
         let ns = ns_of_s(t - t0);
         let mut v = vec![
@@ -669,7 +671,9 @@ pub fn record_trajectory(rec: &mut Recorder, traj: &Trajectory) -> Result<()> {
     for (name, _) in &muscles {
         ids.push(rec.add_channel(&format!("/muscle/{name}/state"), &ms)?);
     }
+    let task = crate::progress::Task::start("recording states", traj.t_s.len() as u64, "rows");
     for i in 0..traj.t_s.len() {
+        task.set(i as u64);
         let t = traj.t_s[i];
         let ns = ns_of_s(t);
         rec.log(
@@ -707,7 +711,9 @@ pub fn record_pulses(
     muscles: &[String],
 ) -> Result<()> {
     let id = rec.add_channel("/stim/pulses", &pulse_schema())?;
-    for p in pulses {
+    let task = crate::progress::Task::start("recording pulses", pulses.len() as u64, "pulses");
+    for (k, p) in pulses.iter().enumerate() {
+        task.set(k as u64);
         let muscle = muscles
             .get(usize::from(p.channel))
             .cloned()

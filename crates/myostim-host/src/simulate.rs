@@ -282,6 +282,8 @@ pub fn simulate_knee_in<T: Real>(
     let rows = (duration.0 / options.step_us.max(1)) / u64::from(options.output_every) + 2;
     let mut traj = Trajectory::default();
     traj.t_s.reserve(rows as usize);
+    // Reported in simulated milliseconds.
+    let task = crate::progress::Task::start("simulating", duration.0 / 1000, "ms");
     let stats = pattern
         .with_core(|core| {
             knee::simulate(
@@ -291,7 +293,14 @@ pub fn simulate_knee_in<T: Real>(
                 &config,
                 duration,
                 options.output_every,
-                |o| traj.push(o),
+                |o| {
+                    traj.push(o);
+                    if task.reported() {
+                        if let Some(t) = traj.t_s.last() {
+                            task.set((t * 1000.0) as u64);
+                        }
+                    }
+                },
             )
         })
         .map_err(Error::Simulation)?;

@@ -144,13 +144,22 @@ pub fn supervise(pattern: &StimPattern, limits: &Limits, tick_us: u32) -> Result
     let f = F32Pattern::new(pattern);
     let mut pulses = Vec::new();
     let mut events = Vec::new();
+    // Reported in pattern milliseconds, at each pulse.
+    let task = crate::progress::Task::start(
+        "supervising",
+        (pattern.duration_s() * 1000.0) as u64,
+        "ms",
+    );
     let supervisor = f
         .with(|p| {
             stimulator::play(
                 p,
                 *limits,
                 tick_us,
-                |x| pulses.push(*x),
+                |x| {
+                    pulses.push(*x);
+                    task.set(x.t_us / 1000);
+                },
                 |e| events.push(*e),
             )
         })

@@ -234,7 +234,9 @@ fn run(
         activation_weight: Vec::new(),
         torque_weight: Vec::new(),
     };
+    let task = crate::progress::Task::start("fatigue cycles", cycles as u64, "cycles");
     for c in 0..cycles {
+        task.set(c as u64);
         for i in 0..fpc {
             let g = c * fpc + i;
             let t = c as f64 * period + (data.gait.t_s[i] - data.gait.t_s[0]);

@@ -209,7 +209,13 @@ pub fn identify(step: Step, protocol: &Protocol, prior: &KneeParams<f64>) -> Res
     })?;
     let mut model = *prior;
     let mut steps = Vec::new();
+    // `all`: geometry, passive, then (c)–(e) twice.
+    let total = if step == Step::All { 8 } else { 1 };
+    let task = crate::progress::Task::start("identification", total, "steps");
+    let mut done = 0;
     let mut run = |s: Step, model: &mut KneeParams<f64>, pass: Option<u32>| -> Result<()> {
+        task.set(done);
+        done += 1;
         let mut r = match s {
             Step::Geometry => match &protocol.geometry {
                 Some(g) => geometry(g, model)?,

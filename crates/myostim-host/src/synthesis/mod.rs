@@ -887,6 +887,8 @@ struct Rounds {
     iterations: usize,
     evaluations: (usize, usize),
     qp_seconds: f64,
+    /// The rounds run so far.
+    rounds: usize,
 }
 
 impl Rounds {
@@ -902,7 +904,15 @@ impl Rounds {
     ) -> Result<solver::Solution> {
         let offset = self.iterations;
         let history = &mut self.history;
+        self.rounds += 1;
+        // The round's bound on iterations is its fraction's denominator.
+        let task = crate::progress::Task::start(
+            &format!("synthesis round {}", self.rounds),
+            settings.max_iterations as u64,
+            "iterations",
+        );
         let sol = solver::solve_from(problem, x0, lin0, lo, hi, settings, &mut |it| {
+            task.set(it.iteration as u64);
             let mut it = *it;
             it.iteration += offset;
             history.push(it);
@@ -1026,6 +1036,7 @@ pub fn synthesize(
         iterations,
         evaluations,
         qp_seconds,
+        ..
     } = rounds;
 
     // The pattern, with whole-µs widths as the supervisor delivers them.
