@@ -6,11 +6,23 @@ use clap::{Parser, Subcommand, ValueEnum};
 
 /// The exit codes, shown under every help screen.
 pub const EXIT_CODES: &str = "\
+Outputs: a regular file or new path is written to a temporary file beside it
+(.NAME.tmp-PID-N) and renamed into place; a character device or FIFO (/dev/null, a
+named pipe) is written in place; - is standard output (the summary is then left out);
+a symbolic link is followed. A command writes all of its outputs or none; an output
+that names an input, or two outputs that name one path, are refused before anything
+runs. SIGINT and SIGTERM remove the temporary files; one left by a killed run is
+removed by the next run that writes the same path.
+
+Progress: synthesis rounds, identification steps, fatigue cycles, simulations,
+supervisions and recordings show a bar (fraction, rate, time left) on stderr, only
+when stderr is a terminal and --quiet is off; it is erased when the step ends.
+
 Exit codes:
   0  success
   1  the command failed (unreadable file, invalid model, pattern, table or recording,
-     failed simulation); the message names the problem and where, and no output file
-     is written
+     failed simulation, refused output); the message names the problem and where, and
+     nothing is written at any output path
   2  the command line itself is wrong";
 
 /// myostim: functional electrical stimulation toolkit — models, patterns, simulation.
@@ -193,12 +205,17 @@ pub struct SynthesizeArgs {
     /// Most solver iterations.
     #[arg(long, default_value_t = 60)]
     pub max_iterations: usize,
-    /// Write the synthesised pattern (JSON) here.
+    /// Write the synthesised pattern (JSON) here. A run that does not converge exits 1
+    /// and writes nothing here, nor at --report, --trajectory or --record.
     #[arg(long)]
     pub out: PathBuf,
     /// Write the report (JSON: status, criteria, widths, supervisor, history) here.
     #[arg(long)]
     pub report: Option<PathBuf>,
+    /// Write the report of a synthesis that does not converge here (a converged run
+    /// writes nothing here; a failed one writes nothing else).
+    #[arg(long, value_name = "PATH")]
+    pub report_on_failure: Option<PathBuf>,
     /// Write the simulated trajectory (CSV, 1 ms) here.
     #[arg(long)]
     pub trajectory: Option<PathBuf>,
@@ -616,7 +633,8 @@ pub struct SimulateProtocolArgs {
     /// Fcm of the later session (dynamic_repeat.csv) as a fraction of the model's.
     #[arg(long, default_value_t = 0.75)]
     pub later_fcm_factor: f64,
-    /// The folder to write the trials into (created if needed).
+    /// The folder to write the trials into: new, or holding only trial files, which the
+    /// run replaces whole.
     #[arg(long)]
     pub out: PathBuf,
 }
@@ -658,8 +676,8 @@ pub struct CoactuateArgs {
     /// muscles.csv, muscle_kinematics.csv).
     #[arg(long)]
     pub data: PathBuf,
-    /// Where to write the outputs (a directory, created if absent; every file written
-    /// atomically).
+    /// Where to write the outputs (a directory: new, or holding only the files listed
+    /// below, which the run replaces whole).
     #[arg(long)]
     pub out: PathBuf,
     /// The cost.
@@ -705,7 +723,7 @@ pub struct CoactuateArgs {
     /// FES: recruitment saturation, the same for every muscle (mA).
     #[arg(long, default_value_t = 60.0)]
     pub saturation: f64,
-    /// Exit with code 1 (after writing the outputs) if any frame has no solution.
+    /// Exit with code 1, writing nothing, if any frame has no solution.
     #[arg(long)]
     pub fail_on_infeasible: bool,
     /// Read the gait cycle and muscle kinematics from OpenSim files in this directory
@@ -733,9 +751,13 @@ empty value fields):
               fatigue_orthosis.csv, fatigue_fes.csv, fatigue_summary.json;
               OpenSim fatigue_activations.sto, fatigue_fes.sto
 
+The directory --out is filled as a temporary sibling and renamed whole; an existing
+one is replaced only if it holds nothing but the files above.
+
 Exit codes:
   0  success (frames that nothing can meet are reported, not an error, unless
-     --fail-on-infeasible)
-  1  the command failed (unreadable or malformed dataset, invalid option); the message
-     names the problem and where
+     --fail-on-infeasible); everything written
+  1  the command failed (unreadable or malformed dataset, invalid option, refused
+     output), or --fail-on-infeasible and a frame has no solution; the message names
+     the problem and where, and nothing is written (neither --out nor --record)
   2  the command line itself is wrong";

@@ -29,11 +29,25 @@ fn quiet_on_broken_pipe() {
     }));
 }
 
+/// An output `-` whose reader went away (`myostim … --out - | head`): as above.
+fn closed_stdout(e: &anyhow::Error) -> bool {
+    matches!(
+        e.downcast_ref::<myostim_host::Error>(),
+        Some(myostim_host::Error::Io { path, error, .. })
+            if path.as_os_str() == "-" && error.kind() == std::io::ErrorKind::BrokenPipe
+    )
+}
+
 fn main() -> ExitCode {
     quiet_on_broken_pipe();
     let cli = cli::Cli::parse();
+    progress::install(cli.quiet);
+    if let Err(e) = myostim_host::io::remove_temporaries_on_signal() {
+        eprintln!("warning: {e}; an interrupted run may leave temporary files");
+    }
     match cmd::run(&cli) {
         Ok(()) => ExitCode::SUCCESS,
+        Err(e) if closed_stdout(&e) => ExitCode::from(141),
         Err(e) => {
             eprintln!("Error: {e:#}");
             ExitCode::from(1)

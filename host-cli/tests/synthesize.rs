@@ -65,7 +65,10 @@ fn synthesize_quad_tracking_writes_a_pattern_the_simulator_reads_back() {
         &traj,
     ]);
     assert_eq!(code, Some(0), "{stdout}\n{stderr}");
-    assert!(stderr.contains("iteration   1:"), "progress: {stderr}");
+    assert!(
+        stderr.is_empty(),
+        "stderr is not a terminal: no progress, {stderr}"
+    );
     assert!(
         stdout.contains("quad-tracking: converged") && stdout.contains("0 refused"),
         "{stdout}"

@@ -335,6 +335,13 @@ impl StoTable {
     /// Writes the table to `path` atomically, after checking that it can be read back
     /// (labels, lengths, increasing time).
     pub fn save(&self, path: &Path) -> Result<()> {
+        let mut o = crate::io::Outputs::new();
+        self.save_to(&mut o, path)?;
+        o.commit()
+    }
+
+    /// [`StoTable::save`] as one of several outputs, put in place by `outputs.commit()`.
+    pub fn save_to(&self, outputs: &mut crate::io::Outputs, path: &Path) -> Result<()> {
         self.validate(Some(path))?;
         if self.name.as_deref().is_some_and(|n| n.contains('=')) {
             return Err(table_error(
@@ -342,7 +349,7 @@ impl StoTable {
                 "the table's name cannot contain '='".into(),
             ));
         }
-        crate::io::write_atomic(path, |w| self.write(w))
+        outputs.file(path, |w| self.write(w))
     }
 
     /// The table as text (what [`StoTable::write`] writes).

@@ -518,6 +518,13 @@ impl Figure {
     /// Draws the figure into `path`: PNG for `.png`, SVG for `.svg` (any other extension
     /// is an error), written atomically.
     pub fn save(&self, path: &Path) -> Result<()> {
+        let mut o = crate::io::Outputs::new();
+        self.save_to(&mut o, path)?;
+        o.commit()
+    }
+
+    /// [`Figure::save`] as one of several outputs, put in place by `outputs.commit()`.
+    pub fn save_to(&self, outputs: &mut crate::io::Outputs, path: &Path) -> Result<()> {
         let ext = path
             .extension()
             .and_then(|e| e.to_str())
@@ -532,7 +539,7 @@ impl Figure {
                 ))
             }
         };
-        crate::io::write_atomic(path, |w| w.write_all(&bytes))
+        outputs.file(path, |w| w.write_all(&bytes))
     }
 }
 

@@ -7,15 +7,35 @@ use myostim_core::inversion::Modulation;
 use myostim_host::coactuation::fatigue::{solve_fatigue, FatigueModel, FatigueOptions};
 use myostim_host::coactuation::fes::{fes_profiles, FesOptions};
 use myostim_host::coactuation::output::{
-    cycle_summary, fatigue_summary, write_cycle, write_fatigue,
+    cycle_summary, fatigue_summary, write_cycle, write_fatigue, FILES,
 };
 use myostim_host::coactuation::{capacity, solve_cycle, CoactOptions, Cost, Dataset, ForceModel};
+use myostim_host::io::Outputs;
 
 use myostim_host::record::{record_coactuation, CoactuationSeries, Recorder};
 
 use crate::cli::{CoactuateArgs, CostKind, FatigueKind, ForceModelKind};
 
 pub fn run(args: &CoactuateArgs, quiet: bool) -> Result<()> {
+    crate::cmd::check_paths(
+        &[
+            ("--data", Some(&args.data)),
+            ("--muscles", args.muscles.as_deref()),
+            ("--kinematics", args.kinematics.as_deref()),
+            ("--sto", args.sto.as_deref()),
+        ],
+        &[
+            ("--out", Some(&args.out)),
+            ("--record", args.record.as_deref()),
+        ],
+        args.json,
+    )?;
+    let quiet = quiet || crate::cmd::to_stdout(&[args.record.as_deref()]);
+    // The directory is filled as a temporary sibling and renamed whole at the end; every
+    // output is put in place only if the run succeeds (and, with --fail-on-infeasible,
+    // solves every frame).
+    let mut outputs = Outputs::new();
+    let out_dir = outputs.dir(&args.out, &FILES)?;
     let data = match &args.sto {
         Some(dir) => {
             let muscles = args
@@ -70,8 +90,6 @@ pub fn run(args: &CoactuateArgs, quiet: bool) -> Result<()> {
         .validate()
         .map_err(|e| anyhow::anyhow!("FES recruitment: {e}"))?;
     let cap = capacity(&data);
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("cannot create the output directory {}", args.out.display()))?;
     let (summary, unsolved, frames) = match args.fatigue {
         None => {
             let r = solve_cycle(&data, &cap, &opts)?;
@@ -96,9 +114,9 @@ pub fn run(args: &CoactuateArgs, quiet: bool) -> Result<()> {
                 )),
                 None => None,
             };
-            write_cycle(&args.out, &r, &opts, Some(&fes))?;
+            write_cycle(&out_dir, &r, &opts, Some(&fes))?;
             if let Some((path, bytes)) = recording {
-                myostim_host::io::write_atomic(path, |w| w.write_all(&bytes))?;
+                outputs.file(path, |w| w.write_all(&bytes))?;
             }
             (
                 cycle_summary(&r, &opts, Some(&fes)),
@@ -153,9 +171,9 @@ pub fn run(args: &CoactuateArgs, quiet: bool) -> Result<()> {
                 }
                 None => None,
             };
-            write_fatigue(&args.out, &run, &opts, Some(&fes))?;
+            write_fatigue(&out_dir, &run, &opts, Some(&fes))?;
             if let Some((path, bytes)) = recording {
-                myostim_host::io::write_atomic(path, |w| w.write_all(&bytes))?;
+                outputs.file(path, |w| w.write_all(&bytes))?;
             }
             let unsolved: Vec<usize> = (0..run.status.len())
                 .filter(|&g| !run.status[g].is_solved())
@@ -163,6 +181,23 @@ pub fn run(args: &CoactuateArgs, quiet: bool) -> Result<()> {
             (fatigue_summary(&run, &opts), unsolved, run.status.len())
         }
     };
+    if !unsolved.is_empty() {
+        let shown: Vec<String> = unsolved.iter().take(20).map(|i| i.to_string()).collect();
+        eprintln!(
+            "warning: {} frame(s) have no solution (nothing within the bounds meets the torque equality): {}{}",
+            unsolved.len(),
+            shown.join(", "),
+            if unsolved.len() > 20 { ", …" } else { "" }
+        );
+        if args.fail_on_infeasible {
+            // `outputs` is dropped uncommitted: its temporaries go, nothing is written.
+            anyhow::bail!(
+                "{} frame(s) have no solution (--fail-on-infeasible); nothing was written",
+                unsolved.len()
+            );
+        }
+    }
+    outputs.commit()?;
     if args.json {
         println!("{summary}");
     } else if !quiet {
@@ -174,22 +209,6 @@ pub fn run(args: &CoactuateArgs, quiet: bool) -> Result<()> {
             opts.delta,
             args.out.display()
         );
-    }
-    if !unsolved.is_empty() {
-        let shown: Vec<String> = unsolved.iter().take(20).map(|i| i.to_string()).collect();
-        eprintln!(
-            "warning: {} frame(s) have no solution (nothing within the bounds meets the torque equality): {}{}",
-            unsolved.len(),
-            shown.join(", "),
-            if unsolved.len() > 20 { ", …" } else { "" }
-        );
-        if args.fail_on_infeasible {
-            anyhow::bail!(
-                "{} frame(s) have no solution (--fail-on-infeasible); the outputs were written to {}",
-                unsolved.len(),
-                args.out.display()
-            );
-        }
     }
     Ok(())
 }

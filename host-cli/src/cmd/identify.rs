@@ -1,8 +1,11 @@
 //! `myostim identify …`.
 
+use std::path::Path;
+
 use anyhow::{bail, Result};
 use myostim_host::identify::protocol::{simulate_protocol, Noise, Protocol, ProtocolOptions};
 use myostim_host::identify::{identify, Step};
+use myostim_host::io::Outputs;
 
 use crate::cli::{IdentifyArgs, IdentifyCommand, NoisePreset, SimulateProtocolArgs};
 
@@ -21,19 +24,31 @@ pub fn run(cmd: &IdentifyCommand, quiet: bool) -> Result<()> {
 }
 
 fn run_step(step: Step, args: &IdentifyArgs, quiet: bool) -> Result<()> {
+    let model_path = Path::new(&args.model);
+    crate::cmd::check_paths(
+        &[("--model", Some(model_path)), ("--data", Some(&args.data))],
+        &[
+            ("--out", Some(&args.out)),
+            ("--report", args.report.as_deref()),
+        ],
+        false,
+    )?;
+    let quiet = quiet || crate::cmd::to_stdout(&[Some(&args.out), args.report.as_deref()]);
     let prior = myostim_host::model::load(&args.model)?;
     let protocol = Protocol::load(&args.data)?;
     let id = identify(step, &protocol, &prior)?;
-    // Everything is computed before anything is written; each file is atomic.
+    // Everything is computed, then prepared, before anything is put in place.
     let text = myostim_host::model::to_toml(&id.model);
-    myostim_host::io::write_atomic(&args.out, |w| w.write_all(text.as_bytes()))?;
+    let mut outputs = Outputs::new();
+    outputs.file(&args.out, |w| w.write_all(text.as_bytes()))?;
     if let Some(r) = &args.report {
         let v = id.report_json();
-        myostim_host::io::write_atomic(r, |w| {
+        outputs.file(r, |w| {
             serde_json::to_writer_pretty(&mut *w, &v)?;
             w.write_all(b"\n")
         })?;
     }
+    outputs.commit()?;
     if !quiet {
         for s in &id.steps {
             println!(
@@ -65,6 +80,12 @@ fn run_step(step: Step, args: &IdentifyArgs, quiet: bool) -> Result<()> {
 }
 
 fn simulate(args: &SimulateProtocolArgs, quiet: bool) -> Result<()> {
+    let model_path = Path::new(&args.model);
+    crate::cmd::check_paths(
+        &[("--model", Some(model_path))],
+        &[("--out", Some(&args.out))],
+        false,
+    )?;
     let model = myostim_host::model::load(&args.model)?;
     let mut noise = match args.noise {
         NoisePreset::None => Noise::NONE,
@@ -109,7 +130,11 @@ fn simulate(args: &SimulateProtocolArgs, quiet: bool) -> Result<()> {
             later_session_fcm_factor: args.later_fcm_factor,
         },
     )?;
-    protocol.save(&args.out)?;
+    // The folder is filled as a temporary sibling and renamed whole.
+    let mut outputs = Outputs::new();
+    let dir = outputs.dir(&args.out, &myostim_host::identify::protocol::files::ALL)?;
+    protocol.save(&dir)?;
+    outputs.commit()?;
     if !quiet {
         println!(
             "wrote the protocol's trials to {} (noise: angle {}°, static torque {} N·m, plateau {} N·m, length {} m; seed {})",

@@ -8,6 +8,12 @@ use myostim_host::invert::{hammerstein, invert_table};
 use crate::cli::{IntensityUnit, InvertArgs};
 
 pub fn run(args: &InvertArgs, quiet: bool) -> Result<()> {
+    crate::cmd::check_paths(
+        &[("--input", Some(&args.input))],
+        &[("--out", Some(&args.out))],
+        args.json,
+    )?;
+    let quiet = quiet || crate::cmd::to_stdout(&[Some(&args.out)]);
     let model = hammerstein(
         args.threshold,
         args.saturation,

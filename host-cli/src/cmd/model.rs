@@ -8,6 +8,7 @@ use crate::cli::{ModelCommand, ModelKind};
 pub fn run(cmd: &ModelCommand) -> Result<()> {
     match cmd {
         ModelCommand::Show { which, out } => {
+            crate::cmd::check_paths(&[], &[("--out", out.as_deref())], false)?;
             let text = match which {
                 ModelKind::Knee => myostim_host::model::to_toml(&KneeParams::default()),
             };

@@ -34,6 +34,12 @@ fn parse_overrides(items: &[String]) -> Result<Vec<(String, f64)>> {
 }
 
 fn simulate(args: &MuscleSimulateArgs, quiet: bool) -> Result<()> {
+    crate::cmd::check_paths(
+        &[("--input", Some(&args.input))],
+        &[("--out", Some(&args.out))],
+        false,
+    )?;
+    let quiet = quiet || crate::cmd::to_stdout(&[Some(&args.out)]);
     let overrides = parse_overrides(&args.overrides)?;
     let params = thelen_params(
         args.max_isometric_force_n,
@@ -78,6 +84,12 @@ fn simulate(args: &MuscleSimulateArgs, quiet: bool) -> Result<()> {
 }
 
 fn ding(args: &DingArgs, quiet: bool) -> Result<()> {
+    crate::cmd::check_paths(
+        &[("--pulses", Some(&args.pulses))],
+        &[("--out", Some(&args.out))],
+        false,
+    )?;
+    let quiet = quiet || crate::cmd::to_stdout(&[Some(&args.out)]);
     if !(args.duration_s.is_finite() && args.duration_s > 0.0) {
         return Err(Error::Muscle(format!(
             "--duration-s {} must be positive and finite",

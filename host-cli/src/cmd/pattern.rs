@@ -4,6 +4,7 @@ use std::path::Path;
 
 use anyhow::{Context, Result};
 use myostim_core::safety::Limits;
+use myostim_host::io::Outputs;
 use myostim_host::pattern::StimPattern;
 use myostim_host::record::{record_events, record_pulses, Recorder};
 use myostim_host::supervise;
@@ -23,6 +24,7 @@ fn limits_for(file: Option<&Path>, embedded: Option<Limits>) -> Result<Limits> {
 pub fn run(cmd: &PatternCommand, quiet: bool) -> Result<()> {
     match cmd {
         PatternCommand::Validate { file, limits, json } => {
+            crate::cmd::check_paths(&[], &[], *json)?;
             let (p, embedded) = supervise::load_any(file)?;
             let l = limits_for(limits.as_deref(), embedded)?;
             supervise::validate(&p, &l).map_err(|e| e.with_origin(file))?;
@@ -56,13 +58,26 @@ pub fn run(cmd: &PatternCommand, quiet: bool) -> Result<()> {
             record,
             json,
         } => {
+            crate::cmd::check_paths(
+                &[("FILE", Some(file)), ("--limits", limits.as_deref())],
+                &[
+                    ("--out", Some(out)),
+                    ("--events", events.as_deref()),
+                    ("--record", record.as_deref()),
+                ],
+                *json,
+            )?;
+            let quiet =
+                quiet || crate::cmd::to_stdout(&[Some(out), events.as_deref(), record.as_deref()]);
             let (p, embedded) = supervise::load_any(file)?;
             let l = limits_for(limits.as_deref(), embedded)?;
-            let progress = crate::progress::Progress::start("supervising", quiet);
-            let r = supervise::supervise(&p, &l, *tick_us).map_err(|e| e.with_origin(file));
-            progress.finish();
-            let r = r?;
-            // The recording is made in memory first, so that a failure leaves no file.
+            let r = supervise::supervise(&p, &l, *tick_us).map_err(|e| e.with_origin(file))?;
+            // Every output is prepared before any is put in place: a failure leaves none.
+            let mut outputs = Outputs::new();
+            outputs.file(out, |w| supervise::write_pulses_csv(&r.pulses, w))?;
+            if let Some(ev) = events {
+                outputs.file(ev, |w| supervise::write_events_csv(&r.events, w))?;
+            }
             let recording = match record {
                 Some(path) => {
                     let muscles: Vec<String> =
@@ -73,21 +88,13 @@ pub fn run(cmd: &PatternCommand, quiet: bool) -> Result<()> {
                     record_pulses(&mut rec, &r.pulses, &muscles)
                         .and_then(|()| record_events(&mut rec, &r.events))
                         .map_err(|e| e.with_origin(path))?;
-                    Some((path, rec.finish_bytes().map_err(|e| e.with_origin(path))?))
+                    let bytes = rec.finish_bytes().map_err(|e| e.with_origin(path))?;
+                    outputs.file(path, |w| w.write_all(&bytes))?;
+                    Some(path)
                 }
                 None => None,
             };
-            myostim_host::io::write_atomic(out, |w| supervise::write_pulses_csv(&r.pulses, w))?;
-            if let Some((path, bytes)) = &recording {
-                if let Err(e) = myostim_host::io::write_atomic(path, |w| w.write_all(bytes)) {
-                    // A failed command leaves no output: take back the pulses just written.
-                    let _ = std::fs::remove_file(out);
-                    return Err(e.into());
-                }
-            }
-            if let Some(ev) = events {
-                myostim_host::io::write_atomic(ev, |w| supervise::write_events_csv(&r.events, w))?;
-            }
+            outputs.commit()?;
             let counts = supervise::counts(&r.supervisor);
             if *json {
                 let c: Vec<_> = counts
@@ -127,13 +134,19 @@ pub fn run(cmd: &PatternCommand, quiet: bool) -> Result<()> {
                 if let Some(ev) = events {
                     println!("wrote {}", ev.display());
                 }
-                if let Some((path, _)) = &recording {
+                if let Some(path) = &recording {
                     println!("wrote {}", path.display());
                 }
             }
             Ok(())
         }
         PatternCommand::Encode { file, limits, out } => {
+            crate::cmd::check_paths(
+                &[("FILE", Some(file)), ("--limits", limits.as_deref())],
+                &[("--out", Some(out))],
+                false,
+            )?;
+            let quiet = quiet || crate::cmd::to_stdout(&[Some(out)]);
             let p = StimPattern::load(file)?;
             let l = match limits {
                 Some(path) => Some(myostim_host::limits::load(Some(path))?),
@@ -150,6 +163,7 @@ pub fn run(cmd: &PatternCommand, quiet: bool) -> Result<()> {
             Ok(())
         }
         PatternCommand::Decode { file, out } => {
+            crate::cmd::check_paths(&[("FILE", Some(file))], &[("--out", out.as_deref())], false)?;
             let bytes =
                 std::fs::read(file).with_context(|| format!("cannot read {}", file.display()))?;
             let (p, _limits) = supervise::decode(&bytes).map_err(|e| e.with_origin(file))?;

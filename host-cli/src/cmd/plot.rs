@@ -6,7 +6,12 @@ use myostim_host::plot::{PlotInput, PlotKind};
 use crate::cli::{PlotArgs, PlotKindArg};
 
 pub fn run(args: &PlotArgs, quiet: bool) -> Result<()> {
-    let progress = crate::progress::Progress::start("drawing", quiet);
+    let inputs: Vec<(&str, Option<&std::path::Path>)> = args
+        .inputs
+        .iter()
+        .map(|p| ("INPUT", Some(p.as_path())))
+        .collect();
+    crate::cmd::check_paths(&inputs, &[("--out", Some(&args.out))], args.json)?;
     let kind = args.kind.map(|k| match k {
         PlotKindArg::Trajectory => PlotKind::Trajectory,
         PlotKindArg::Pattern => PlotKind::Pattern,
@@ -31,7 +36,6 @@ pub fn run(args: &PlotArgs, quiet: bool) -> Result<()> {
         let figure = input.figure(&title);
         figure.save(&args.out).map(|()| (input, figure))
     });
-    progress.finish();
     let (input, figure) = drawn?;
     let shown: Vec<String> = args
         .inputs

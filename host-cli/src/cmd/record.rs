@@ -13,6 +13,12 @@ pub fn run(cmd: &RecordCommand, quiet: bool) -> Result<()> {
             pattern,
             json,
         } => {
+            crate::cmd::check_paths(
+                &[("LOG", Some(log)), ("--pattern", pattern.as_deref())],
+                &[("--out", Some(out))],
+                *json,
+            )?;
+            let quiet = quiet || crate::cmd::to_stdout(&[Some(out)]);
             let fw = FirmwareLog::read(log)?;
             let muscles: Vec<String> = match pattern {
                 Some(p) => myostim_host::supervise::load_any(p)?
@@ -62,10 +68,7 @@ pub fn run(cmd: &RecordCommand, quiet: bool) -> Result<()> {
             Ok(())
         }
         RecordCommand::Info { file, json } => {
-            let progress = crate::progress::Progress::start("reading", quiet);
-            let rec = Recording::read(file);
-            progress.finish();
-            let rec = rec?;
+            let rec = Recording::read(file)?;
             if *json {
                 println!(
                     "{}",

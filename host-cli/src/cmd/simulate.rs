@@ -1,6 +1,9 @@
 //! `myostim simulate`.
 
+use std::path::Path;
+
 use anyhow::{Context, Result};
+use myostim_host::io::Outputs;
 use myostim_host::pattern::StimPattern;
 use myostim_host::record::{record_trajectory, Recorder};
 use myostim_host::simulate::{simulate_knee, SimOptions};
@@ -8,6 +11,19 @@ use myostim_host::simulate::{simulate_knee, SimOptions};
 use crate::cli::{Format, SimulateArgs};
 
 pub fn run(args: &SimulateArgs, quiet: bool) -> Result<()> {
+    let model_path = Path::new(&args.model);
+    crate::cmd::check_paths(
+        &[
+            ("--model", Some(model_path)),
+            ("--pattern", Some(&args.pattern)),
+        ],
+        &[
+            ("--out", Some(&args.out)),
+            ("--record", args.record.as_deref()),
+        ],
+        args.json,
+    )?;
+    let quiet = quiet || crate::cmd::to_stdout(&[Some(&args.out), args.record.as_deref()]);
     let model = myostim_host::model::load(&args.model)?;
     let pattern = StimPattern::load(&args.pattern)?;
     let options = SimOptions {
@@ -15,40 +31,30 @@ pub fn run(args: &SimulateArgs, quiet: bool) -> Result<()> {
         output_every: args.output_every,
         initial_angle_deg: args.initial_angle_deg,
     };
-    let progress = crate::progress::Progress::start("simulating", quiet);
     let traj = simulate_knee(&model, &pattern, args.duration, &options)
-        .with_context(|| format!("pattern {}", args.pattern.display()));
-    progress.finish();
-    let traj = traj?;
-    // The recording is made in memory first, so that a failure leaves no file at all.
-    let recording = match &args.record {
-        Some(path) => {
-            let mut rec = Recorder::new("simulate")?;
-            rec.set_metadata("pattern", &args.pattern.display().to_string());
-            rec.set_metadata("model", &args.model);
-            record_trajectory(&mut rec, &traj).map_err(|e| e.with_origin(path))?;
-            Some((path, rec.finish_bytes().map_err(|e| e.with_origin(path))?))
-        }
-        None => None,
-    };
+        .with_context(|| format!("pattern {}", args.pattern.display()))?;
+    // Every output is prepared before any is put in place: a failure leaves none.
+    let mut outputs = Outputs::new();
     match args.format {
-        Format::Csv => myostim_host::io::write_atomic(&args.out, |w| traj.write_csv(w))?,
+        Format::Csv => outputs.file(&args.out, |w| traj.write_csv(w))?,
         Format::Json => {
             let v = traj.to_json();
-            myostim_host::io::write_atomic(&args.out, |w| {
+            outputs.file(&args.out, |w| {
                 serde_json::to_writer(&mut *w, &v)?;
                 w.write_all(b"\n")
             })?
         }
-        Format::Mot => traj.to_opensim()?.save(&args.out)?,
+        Format::Mot => traj.to_opensim()?.save_to(&mut outputs, &args.out)?,
     }
-    if let Some((path, bytes)) = &recording {
-        if let Err(e) = myostim_host::io::write_atomic(path, |w| w.write_all(bytes)) {
-            // A failed command leaves no output: take back the trajectory just written.
-            let _ = std::fs::remove_file(&args.out);
-            return Err(e.into());
-        }
+    if let Some(path) = &args.record {
+        let mut rec = Recorder::new("simulate")?;
+        rec.set_metadata("pattern", &args.pattern.display().to_string());
+        rec.set_metadata("model", &args.model);
+        record_trajectory(&mut rec, &traj).map_err(|e| e.with_origin(path))?;
+        let bytes = rec.finish_bytes().map_err(|e| e.with_origin(path))?;
+        outputs.file(path, |w| w.write_all(&bytes))?;
     }
+    outputs.commit()?;
     let s = traj.summary();
     if args.json {
         println!(
@@ -74,7 +80,7 @@ pub fn run(args: &SimulateArgs, quiet: bool) -> Result<()> {
             );
         }
         println!("wrote {}", args.out.display());
-        if let Some((path, _)) = &recording {
+        if let Some(path) = &args.record {
             println!("wrote {}", path.display());
         }
     }

@@ -1,9 +1,9 @@
 //! `myostim synthesize`.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Result};
-use myostim_host::io::write_atomic;
+use myostim_host::io::Outputs;
 use myostim_host::plot::{normalised_energies, SynthesisReport};
 use myostim_host::record::{
     record_pulses, record_synthesis_iterations, record_trajectory, Recorder,
@@ -14,6 +14,28 @@ use myostim_host::synthesis::{self, Status, Strategy, SynthesisOptions, Weights}
 use crate::cli::{StrategyArg, SynthesizeArgs};
 
 pub fn run(args: &SynthesizeArgs, quiet: bool) -> Result<()> {
+    let model_path = Path::new(&args.model);
+    crate::cmd::check_paths(
+        &[
+            ("--model", Some(model_path)),
+            ("--limits", args.limits.as_deref()),
+        ],
+        &[
+            ("--out", Some(&args.out)),
+            ("--report", args.report.as_deref()),
+            ("--trajectory", args.trajectory.as_deref()),
+            ("--record", args.record.as_deref()),
+            ("--report-on-failure", args.report_on_failure.as_deref()),
+        ],
+        false,
+    )?;
+    let quiet = quiet
+        || crate::cmd::to_stdout(&[
+            Some(&args.out),
+            args.report.as_deref(),
+            args.trajectory.as_deref(),
+            args.record.as_deref(),
+        ]);
     let model = myostim_host::model::load(&args.model)?;
     let strategy = match args.strategy {
         StrategyArg::Tracking => Strategy::Tracking,
@@ -33,33 +55,50 @@ pub fn run(args: &SynthesizeArgs, quiet: bool) -> Result<()> {
     options.solver.max_iterations = args.max_iterations;
     let started = std::time::Instant::now();
     let mut iteration_ns: Vec<u64> = Vec::new();
-    let s = synthesis::synthesize(&model, &options, &mut |it| {
+    let s = synthesis::synthesize(&model, &options, &mut |_| {
         iteration_ns.push(u64::try_from(started.elapsed().as_nanos()).unwrap_or(u64::MAX));
-        if !quiet {
-            eprintln!(
-                "iteration {:3}: cost {:.6}, constraint violation {:.3} (tolerances), trust radius {:.2e}{}",
-                it.iteration,
-                it.cost,
-                it.violation,
-                it.radius,
-                if it.accepted { "" } else { " (step rejected)" }
-            );
-        }
     })?;
     let elapsed = started.elapsed().as_secs_f64();
-    if let Some(path) = &args.report {
-        let mut v = s.report_json();
-        v["elapsed_s"] = serde_json::json!(elapsed);
-        write_atomic(path, |w| {
-            serde_json::to_writer_pretty(&mut *w, &v)?;
+    let mut report = s.report_json();
+    report["elapsed_s"] = serde_json::json!(elapsed);
+    let write_report = |outputs: &mut Outputs, path: &Path| {
+        outputs.file(path, |w| {
+            serde_json::to_writer_pretty(&mut *w, &report)?;
             w.write_all(b"\n")
-        })?;
-    }
+        })
+    };
     let c = &s.criteria;
-    let converged = s.status == Status::Converged;
+    if s.status != Status::Converged {
+        // Nothing at the requested paths; the report only where asked for explicitly.
+        let mut outputs = Outputs::new();
+        if let Some(path) = &args.report_on_failure {
+            write_report(&mut outputs, path)?;
+        }
+        outputs.commit()?;
+        bail!(
+            "synthesis ({}) ended with status {} after {} iterations (constraint violation {:.3} tolerances, final angle {:.2}°); nothing written{}",
+            strategy.name(),
+            s.status.name(),
+            s.iterations,
+            s.violation,
+            c.final_angle_deg,
+            args.report_on_failure
+                .as_ref()
+                .map(|p| format!(" but the report, to {}", p.display()))
+                .unwrap_or_default()
+        );
+    }
+    // Every output is prepared before any is put in place: a failure leaves none.
+    let mut outputs = Outputs::new();
+    let text = s.pattern.to_json();
+    outputs.file(&args.out, |w| w.write_all(text.as_bytes()))?;
+    if let Some(path) = &args.report {
+        write_report(&mut outputs, path)?;
+    }
+    if let Some(path) = &args.trajectory {
+        outputs.file(path, |w| s.trajectory.write_csv(w))?;
+    }
     if let Some(path) = &args.record {
-        // Made in memory first: a failure leaves no file. A failed synthesis is
-        // recorded too (its iterations, as the report), without trajectory or pulses.
         let mut rec = Recorder::new("synthesize")?;
         rec.set_metadata("model", &args.model);
         rec.set_metadata("strategy", strategy.name());
@@ -68,37 +107,22 @@ pub fn run(args: &SynthesizeArgs, quiet: bool) -> Result<()> {
             "synthesis_iterations_time",
             "wall-clock ns since the synthesis started",
         );
-        let mut r = record_synthesis_iterations(&mut rec, &s.history, &iteration_ns);
-        if converged {
-            let supervised =
-                supervise::supervise(&s.pattern, &options.limits, supervise::DEFAULT_TICK_US)?;
-            let muscles: Vec<String> = s
-                .pattern
-                .channels
-                .iter()
-                .map(|c| c.muscle.clone())
-                .collect();
-            r = r
-                .and_then(|()| record_trajectory(&mut rec, &s.trajectory))
-                .and_then(|()| record_pulses(&mut rec, &supervised.pulses, &muscles));
-        }
-        r.map_err(|e| e.with_origin(path))?;
-        rec.finish(path)?;
+        let supervised =
+            supervise::supervise(&s.pattern, &options.limits, supervise::DEFAULT_TICK_US)?;
+        let muscles: Vec<String> = s
+            .pattern
+            .channels
+            .iter()
+            .map(|c| c.muscle.clone())
+            .collect();
+        record_synthesis_iterations(&mut rec, &s.history, &iteration_ns)
+            .and_then(|()| record_trajectory(&mut rec, &s.trajectory))
+            .and_then(|()| record_pulses(&mut rec, &supervised.pulses, &muscles))
+            .map_err(|e| e.with_origin(path))?;
+        let bytes = rec.finish_bytes().map_err(|e| e.with_origin(path))?;
+        outputs.file(path, |w| w.write_all(&bytes))?;
     }
-    if !converged {
-        bail!(
-            "synthesis ({}) ended with status {} after {} iterations (constraint violation {:.3} tolerances, final angle {:.2}°); no pattern written",
-            strategy.name(),
-            s.status.name(),
-            s.iterations,
-            s.violation,
-            c.final_angle_deg
-        );
-    }
-    s.pattern.save(&args.out)?;
-    if let Some(path) = &args.trajectory {
-        write_atomic(path, |w| s.trajectory.write_csv(w))?;
-    }
+    outputs.commit()?;
     if !quiet {
         println!(
             "{}: {} in {} iterations ({:.2} s); E_art {:.4} W, E_mus {:.4}, mean R_co {:.4}{}; final {:.2}° at {:.2} °/s; supervisor: {} pulses, {} refused",
@@ -118,7 +142,10 @@ pub fn run(args: &SynthesizeArgs, quiet: bool) -> Result<()> {
             s.supervisor.refusals
         );
         println!("wrote {}", args.out.display());
-        if let Some(path) = &args.record {
+        for path in [&args.report, &args.trajectory, &args.record]
+            .into_iter()
+            .flatten()
+        {
             println!("wrote {}", path.display());
         }
     }

@@ -24,6 +24,28 @@ use super::{CoactOptions, CycleResult, FrameStatus};
 use crate::io::write_atomic;
 use crate::Result;
 
+/// Every file a co-actuation output directory can hold (one cycle and fatigue runs): an
+/// existing directory holding nothing else may be replaced by a new run's
+/// ([`crate::io::Outputs::dir`]).
+pub const FILES: [&str; 16] = [
+    "activations.csv",
+    "forces.csv",
+    "orthosis.csv",
+    "max_force.csv",
+    "fes.csv",
+    "summary.json",
+    "activations.sto",
+    "fes.sto",
+    "fatigue_cycles.csv",
+    "fatigue_activations.csv",
+    "fatigue_psi.csv",
+    "fatigue_orthosis.csv",
+    "fatigue_fes.csv",
+    "fatigue_summary.json",
+    "fatigue_activations.sto",
+    "fatigue_fes.sto",
+];
+
 /// Writes columns as CSV; NaN is written as an empty field (no value).
 pub fn write_table(w: &mut dyn Write, names: &[String], cols: &[&[f64]]) -> std::io::Result<()> {
     writeln!(w, "{}", names.join(","))?;

@@ -38,6 +38,16 @@ pub mod files {
     pub const DYNAMIC: &str = "dynamic.csv";
     /// (f) the same stimulation in a later session.
     pub const DYNAMIC_REPEAT: &str = "dynamic_repeat.csv";
+    /// Every trial's file.
+    pub const ALL: [&str; 7] = [
+        GEOMETRY,
+        PASSIVE_STATIC,
+        PENDULUM,
+        FORCE_LENGTH,
+        RECRUITMENT,
+        DYNAMIC,
+        DYNAMIC_REPEAT,
+    ];
 }
 
 /// (a) Quadriceps muscle-tendon length at knee angles.
