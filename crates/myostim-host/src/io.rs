@@ -146,13 +146,12 @@ pub fn remove_stale_temporaries(path: &Path) -> usize {
 /// programs (the CLI); a library embedding (Python) keeps its own signal handling.
 pub fn remove_temporaries_on_signal() -> Result<()> {
     use signal_hook::consts::{SIGINT, SIGTERM};
-    let mut signals = signal_hook::iterator::Signals::new([SIGINT, SIGTERM]).map_err(|error| {
-        Error::Io {
+    let mut signals =
+        signal_hook::iterator::Signals::new([SIGINT, SIGTERM]).map_err(|error| Error::Io {
             action: "cannot install the signal handler for",
             path: PathBuf::from("SIGINT/SIGTERM"),
             error,
-        }
-    })?;
+        })?;
     std::thread::spawn(move || {
         if let Some(signal) = signals.forever().next() {
             let mut temps = live();
@@ -282,7 +281,10 @@ pub fn check_outputs(inputs: &[(&str, &Path)], outputs: &[(&str, &Path)]) -> Res
             let same = match (&t, other) {
                 (Target::Stdout, Target::Stdout) => true,
                 (Target::Device(_), Target::Device(_)) => false,
-                (Target::File(a) | Target::Directory(a), Target::File(b) | Target::Directory(b)) => {
+                (
+                    Target::File(a) | Target::Directory(a),
+                    Target::File(b) | Target::Directory(b),
+                ) => {
                     canonical(a) == canonical(b)
                         || identity(a).is_some_and(|i| Some(i) == identity(b))
                 }
@@ -564,7 +566,10 @@ mod tests {
         );
         write_atomic(&out, |w| w.write_all(b"whole")).unwrap();
         assert_eq!(fs::read_to_string(&out).unwrap(), "whole");
-        assert!(!live().iter().any(|p| p.starts_with(&dir)), "temporary still listed");
+        assert!(
+            !live().iter().any(|p| p.starts_with(&dir)),
+            "temporary still listed"
+        );
         fs::remove_dir_all(&dir).unwrap();
     }
 
@@ -596,7 +601,10 @@ mod tests {
         fs::write(&real, "old").unwrap();
         std::os::unix::fs::symlink("real.txt", &link).unwrap();
         write_atomic(&link, |w| w.write_all(b"new")).unwrap();
-        assert!(fs::symlink_metadata(&link).unwrap().file_type().is_symlink());
+        assert!(fs::symlink_metadata(&link)
+            .unwrap()
+            .file_type()
+            .is_symlink());
         assert_eq!(fs::read_to_string(&real).unwrap(), "new");
         fs::remove_dir_all(&dir).unwrap();
     }
@@ -620,7 +628,10 @@ mod tests {
         assert_eq!(fs::read_dir(&dir).unwrap().count(), 1, "temporaries left");
         // A file the command does not write is kept: the directory is refused.
         fs::write(out.join("notes.txt"), "mine").unwrap();
-        let e = Outputs::new().dir(&out, &["x.csv"]).unwrap_err().to_string();
+        let e = Outputs::new()
+            .dir(&out, &["x.csv"])
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("notes.txt"), "{e}");
         fs::remove_dir_all(&dir).unwrap();
     }
@@ -638,7 +649,10 @@ mod tests {
         }
         write_atomic(&out, |w| w.write_all(b"new")).unwrap();
         assert!(!dead.exists(), "stale temporary kept");
-        assert!(mine.exists() && other.exists(), "removed a live or foreign file");
+        assert!(
+            mine.exists() && other.exists(),
+            "removed a live or foreign file"
+        );
         fs::remove_dir_all(&dir).unwrap();
     }
 

@@ -145,11 +145,8 @@ pub fn supervise(pattern: &StimPattern, limits: &Limits, tick_us: u32) -> Result
     let mut pulses = Vec::new();
     let mut events = Vec::new();
     // Reported in pattern milliseconds, at each pulse.
-    let task = crate::progress::Task::start(
-        "supervising",
-        (pattern.duration_s() * 1000.0) as u64,
-        "ms",
-    );
+    let task =
+        crate::progress::Task::start("supervising", (pattern.duration_s() * 1000.0) as u64, "ms");
     let supervisor = f
         .with(|p| {
             stimulator::play(
