@@ -90,6 +90,7 @@ wheel: setup-rust setup-python
 
 python-test: wheel
 	cd python && ../$(PY) -m pytest -q
+	cd python && ../$(PY) -m mypy.stubtest myostim._native --allowlist stubtest-allowlist.txt --ignore-disjoint-bases
 
 bench: setup-rust wheel
 	$(CARGO) bench -p myostim-benches

@@ -137,10 +137,10 @@ fn bad_input_fails_with_a_message_and_writes_nothing() {
 }
 
 #[test]
-fn an_unreachable_target_is_reported_and_no_pattern_is_written() {
+fn an_unreachable_target_is_reported_and_nothing_but_the_failure_report_is_written() {
     let d = Scratch::new("unreachable");
-    let (out, report) = (d.path("p.json"), d.path("r.json"));
-    let (code, _, stderr) = run(&[
+    let (out, report, failed) = (d.path("p.json"), d.path("r.json"), d.path("f.json"));
+    let mut args = vec![
         "synthesize",
         "--quiet",
         "--strategy",
@@ -153,13 +153,18 @@ fn an_unreachable_target_is_reported_and_no_pattern_is_written() {
         &out,
         "--report",
         &report,
-    ]);
+    ];
+    let (code, _, stderr) = run(&args);
     assert_eq!(code, Some(1), "{stderr}");
     assert!(
-        stderr.contains("ended with status") && stderr.contains("no pattern written"),
+        stderr.contains("ended with status") && stderr.contains("nothing written"),
         "{stderr}"
     );
-    assert_eq!(d.entries(), vec!["r.json".to_string()]);
-    let r: serde_json::Value = serde_json::from_str(&fs::read_to_string(&report).unwrap()).unwrap();
+    assert!(d.entries().is_empty(), "{:?}", d.entries());
+    args.extend(["--report-on-failure", &failed]);
+    let (code, _, stderr) = run(&args);
+    assert_eq!(code, Some(1), "{stderr}");
+    assert_eq!(d.entries(), vec!["f.json".to_string()]);
+    let r: serde_json::Value = serde_json::from_str(&fs::read_to_string(&failed).unwrap()).unwrap();
     assert_ne!(r["status"], "converged");
 }

@@ -214,9 +214,11 @@ fn coactuation_frame<'py>(
         to_py(myostim_host::Error::Coactuation(m))
     })?;
     let opts = options(cost, delta, orthosis_max_nm, assist, force_model)?;
-    let ds = load(data, muscles, kinematics)?;
-    let cap = capacity(&ds);
-    let fd = frame_data(&ds, &cap, &opts, frame).map_err(to_py)?;
+    let fd = py.detach(|| {
+        let ds = load(data, muscles, kinematics)?;
+        let cap = capacity(&ds);
+        frame_data(&ds, &cap, &opts, frame).map_err(to_py)
+    })?;
     let out = PyDict::new(py);
     out.set_item("moment_Nm", PyArray1::from_slice(py, &fd.moment_nm))?;
     out.set_item(

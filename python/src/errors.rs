@@ -7,91 +7,91 @@ use pyo3::exceptions::PyException;
 use pyo3::prelude::*;
 
 create_exception!(
-    _native,
+    myostim._native,
     MyostimError,
     PyException,
     "Base class of myostim's errors."
 );
 create_exception!(
-    _native,
+    myostim._native,
     ModelError,
     MyostimError,
     "An invalid model (file or parameter)."
 );
 create_exception!(
-    _native,
+    myostim._native,
     PatternError,
     MyostimError,
     "An invalid stimulation pattern."
 );
 create_exception!(
-    _native,
+    myostim._native,
     SimulationError,
     MyostimError,
     "A simulation that could not run or diverged."
 );
 create_exception!(
-    _native,
+    myostim._native,
     FileError,
     MyostimError,
     "A file that could not be read or written."
 );
 create_exception!(
-    _native,
+    myostim._native,
     LimitsError,
     MyostimError,
     "An invalid limits file or limit value."
 );
 create_exception!(
-    _native,
+    myostim._native,
     DeviceError,
     PatternError,
     "Device-form bytes that were rejected (version, CRC, content)."
 );
 create_exception!(
-    _native,
+    myostim._native,
     ViolationError,
     PatternError,
     "A pattern that breaks the safety limits; the message lists every violation."
 );
 create_exception!(
-    _native,
+    myostim._native,
     TableError,
     MyostimError,
     "A malformed CSV or OpenSim table (line, column, value)."
 );
 create_exception!(
-    _native,
+    myostim._native,
     MuscleError,
     MyostimError,
     "An invalid muscle-model setting or input."
 );
 create_exception!(
-    _native,
+    myostim._native,
     InversionError,
     MyostimError,
     "An invalid inversion request."
 );
 create_exception!(
-    _native,
+    myostim._native,
     SynthesisError,
     MyostimError,
     "An invalid synthesis request."
 );
 create_exception!(
-    _native,
+    myostim._native,
     IdentificationError,
     MyostimError,
     "Data that cannot determine a model parameter, or invalid data."
 );
 create_exception!(
-    _native,
+    myostim._native,
     CoactuationError,
     MyostimError,
     "An invalid co-actuation request or dataset."
 );
 create_exception!(
-    _native,
+    myostim._native,
     RecordingError,
     MyostimError,
     "A recording (MCAP) that cannot be written or read."

@@ -7,6 +7,7 @@ mod coactuation;
 mod errors;
 mod identify;
 mod muscle;
+mod opensim;
 mod record;
 mod safety;
 mod synthesis;
@@ -140,6 +141,12 @@ impl KneeModel {
 
     fn __eq__(&self, other: &Self) -> bool {
         self.params == other.params
+    }
+
+    /// Pickling: `myostim._restore("KneeModel", TOML text)`, exact.
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+        let text = myostim_host::model::to_toml(&self.params);
+        reduce(py, "KneeModel", text.into_pyobject(py)?.into_any())
     }
 }
 
@@ -362,6 +369,27 @@ impl Pattern {
     fn __eq__(&self, other: &Self) -> bool {
         self.inner == other.inner
     }
+
+    /// Pickling: `myostim._restore("Pattern", JSON text)`, exact.
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+        reduce(
+            py,
+            "Pattern",
+            self.inner.to_json().into_pyobject(py)?.into_any(),
+        )
+    }
+}
+
+/// What `__reduce__` returns: `myostim._restore` (a function of the package, found by
+/// name when unpickling) and its arguments `(kind, state)`.
+pub(crate) fn reduce<'py>(
+    py: Python<'py>,
+    kind: &str,
+    state: Bound<'py, PyAny>,
+) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+    let restore = py.import("myostim")?.getattr("_restore")?;
+    let args = (kind, state).into_pyobject(py)?.into_any();
+    Ok((restore, args))
 }
 
 /// The native module.
@@ -376,6 +404,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     record::register(m)?;
     synthesis::register(m)?;
     coactuation::register(m)?;
+    opensim::register(m)?;
     m.add(
         "PULSE_WIDTH_CEILING_US",
         myostim_core::units::PULSE_WIDTH_CEILING_US,

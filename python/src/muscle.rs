@@ -226,7 +226,8 @@ fn fit_activation_scaling<'py>(
     a_ref: Arr<'py>,
     a_model: Arr<'py>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let f = fit(&vec(&a_ref), &vec(&a_model)).map_err(to_py)?;
+    let (r, m) = (vec(&a_ref), vec(&a_model));
+    let f = py.detach(|| fit(&r, &m)).map_err(to_py)?;
     let out = PyDict::new(py);
     out.set_item("c1", f.c1)?;
     out.set_item("c2", f.c2)?;

@@ -121,6 +121,12 @@ impl PyLimits {
         limits::to_toml(&self.inner)
     }
 
+    /// Pickling: `myostim._restore("Limits", TOML text)`, exact.
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+        let text = limits::to_toml(&self.inner);
+        crate::reduce(py, "Limits", text.into_pyobject(py)?.into_any())
+    }
+
     /// Writes the limits as a TOML file (atomically).
     fn save(&self, path: PathBuf) -> PyResult<()> {
         let text = limits::to_toml(&self.inner);

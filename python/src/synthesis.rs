@@ -171,6 +171,13 @@ fn synthesize<'py>(
 #[derive(Debug)]
 struct SynthesisCost {
     inner: CostFunction,
+    /// What it was made from (pickling, equality): the model and the options.
+    params: myostim_core::knee::KneeParams<f64>,
+    strategy: Strategy,
+    weights: Weights,
+    n_samples: usize,
+    duration_s: f64,
+    target_deg: f64,
 }
 
 #[pymethods]
@@ -194,9 +201,49 @@ impl SynthesisCost {
         let w = weights.unwrap_or(&default_w);
         // The cost does not iterate: the solver's settings stay the defaults.
         let o = options(strategy, w, n_samples, duration_s, target_deg, None)?;
-        CostFunction::new(&model.params, &o)
-            .map(|inner| SynthesisCost { inner })
+        let params = model.params;
+        py.detach(|| CostFunction::new(&params, &o))
+            .map(|inner| SynthesisCost {
+                inner,
+                params,
+                strategy: o.strategy,
+                weights: o.weights,
+                n_samples: o.n_samples,
+                duration_s,
+                target_deg,
+            })
             .map_err(to_py)
+    }
+
+    /// Pickling: `myostim._restore("SynthesisCost", (model TOML, keywords))`.
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+        let kw = PyDict::new(py);
+        kw.set_item("strategy", self.strategy.name())?;
+        let w = self.weights;
+        kw.set_item("weights", (w.w_err, w.w_q, w.w_h))?;
+        kw.set_item("n_samples", self.n_samples)?;
+        kw.set_item("duration_s", self.duration_s)?;
+        kw.set_item("target_deg", self.target_deg)?;
+        let state = (myostim_host::model::to_toml(&self.params), kw);
+        crate::reduce(py, "SynthesisCost", state.into_pyobject(py)?.into_any())
+    }
+
+    fn __eq__(&self, other: &Self) -> bool {
+        (
+            self.params,
+            self.strategy,
+            self.weights,
+            self.n_samples,
+            self.duration_s,
+            self.target_deg,
+        ) == (
+            other.params,
+            other.strategy,
+            other.weights,
+            other.n_samples,
+            other.duration_s,
+            other.target_deg,
+        )
     }
 
     /// Number of pulse widths (n per stimulated muscle, quadriceps first).

@@ -5,7 +5,12 @@ The seated knee moved by electrically stimulated quadriceps and hamstrings
 simulation. Everything is computed by the Rust core; this package converts.
 
 Recordings (MCAP, written by the CLI's ``--record``) read back as numpy arrays with
-``read_recording``; ``myostim.plot`` draws results with matplotlib (optional).
+``read_recording``; OpenSim ``.sto``/``.mot`` tables with ``read_sto`` and
+``write_sto`` (a dict: ``columns`` of numpy arrays and the header); ``myostim.plot``
+draws results with matplotlib (optional).
+
+Every value class and every exception pickles exactly (multiprocessing, Dask, Ray),
+and long calls release the GIL.
 
 Units: time in s, angles in degrees in results (rad in model files), forces in N,
 torques in N·m, pulse width in µs, amplitude in mA, frequency in Hz; supervised pulses
@@ -64,8 +69,25 @@ from myostim._native import (
     invert_activation,
     fit_activation_scaling,
     simulate_protocol,
+    read_sto,
+    write_sto,
 )
 from myostim._record import read_recording, recording_info
+
+
+def _restore(kind: str, state: _Any) -> _Any:
+    """Rebuilds a pickled value (what the classes' ``__reduce__`` names): a model,
+    pattern or limits from their exact text form, a cost from its model and options."""
+    if kind == "KneeModel":
+        return KneeModel.from_toml(state)
+    if kind == "Pattern":
+        return Pattern.from_json(state)
+    if kind == "Limits":
+        return Limits.from_toml(state)
+    if kind == "SynthesisCost":
+        model, keywords = state
+        return SynthesisCost(KneeModel.from_toml(model), **keywords)
+    raise MyostimError(f"cannot unpickle a myostim value of kind {kind!r}")
 
 
 def identify(
@@ -125,4 +147,6 @@ __all__ = [
     "simulate_protocol",
     "read_recording",
     "recording_info",
+    "read_sto",
+    "write_sto",
 ]

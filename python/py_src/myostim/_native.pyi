@@ -1,12 +1,50 @@
 """Type stubs of myostim's native module."""
 
 from os import PathLike
-from typing import Any, Literal, Mapping, Optional, Sequence, TypedDict, Union
+from typing import Any, Literal, Mapping, Optional, Sequence, TypedDict, Union, final, type_check_only
 
 import numpy as np
 import numpy.typing as npt
 
 __version__: str
+__all__ = [
+    "CoactuationError",
+    "DeviceError",
+    "FileError",
+    "IdentificationError",
+    "InversionError",
+    "KneeModel",
+    "Limits",
+    "LimitsError",
+    "MAX_CHANNELS",
+    "ModelError",
+    "MuscleError",
+    "MyostimError",
+    "PULSE_WIDTH_CEILING_US",
+    "Pattern",
+    "PatternError",
+    "RecordingError",
+    "SimulationError",
+    "SynthesisCost",
+    "SynthesisError",
+    "TableError",
+    "ViolationError",
+    "__version__",
+    "_read_recording",
+    "coactuate",
+    "coactuation_frame",
+    "ding_force",
+    "fit_activation_scaling",
+    "identify",
+    "invert_activation",
+    "read_sto",
+    "simulate_protocol",
+    "supervise",
+    "synthesize",
+    "thelen2003_simulate",
+    "validate",
+    "write_sto",
+]
 PULSE_WIDTH_CEILING_US: float
 """The code's absolute ceiling of a phase's pulse width (µs)."""
 MAX_CHANNELS: int
@@ -59,11 +97,12 @@ class RecordingError(MyostimError):
 
 _Values = Union[float, Sequence[float], npt.NDArray[np.floating]]
 
+@final
 class Pattern:
     """Per muscle, piecewise-constant samples of pulse width (µs), amplitude (mA) and
     frequency (Hz) starting at ``t_s`` (s), until ``duration_s``."""
 
-    def __init__(self, duration_s: float, channels: Mapping[str, Mapping[str, _Values]]) -> None: ...
+    def __new__(cls, duration_s: float, channels: Mapping[str, Mapping[str, _Values]]) -> "Pattern": ...
     @staticmethod
     def from_json(text: str) -> "Pattern": ...
     @staticmethod
@@ -84,8 +123,11 @@ class Pattern:
         content) raise ``DeviceError``. Channels are named ``channel0``, … and the
         values are the ``f32`` the device holds. Embedded limits:
         ``Limits.from_device(data)``."""
-    def __eq__(self, other: object) -> bool: ...
+    def __eq__(self, other: object, /) -> bool: ...
+    def __reduce__(self) -> tuple[Any, tuple[str, Any]]:
+        """Pickling (``myostim._restore``), exact."""
 
+@final
 class Limits:
     """Stimulation limits: device-wide values and one table per output channel. Units
     are in the names (mA, µs, Hz, µC, ms, s, cm²). Configuration can only lower the
@@ -151,8 +193,11 @@ class Limits:
     def device_values(self) -> dict[str, float]:
         """``channel_count``, ``watchdog_timeout_ms``, ``min_channel_gap_us``,
         ``max_schedule_delay_us``."""
-    def __eq__(self, other: object) -> bool: ...
+    def __eq__(self, other: object, /) -> bool: ...
+    def __reduce__(self) -> tuple[Any, tuple[str, Any]]:
+        """Pickling (``myostim._restore``), exact."""
 
+@type_check_only
 class Violation(TypedDict):
     """One way a pattern breaks the limits."""
 
@@ -177,12 +222,14 @@ def validate(pattern: Pattern, limits: Optional[Limits] = None) -> list[Violatio
     """Every violation of ``limits`` (default: ``Limits.default()``) by ``pattern``;
     empty when it may be played."""
 
+@type_check_only
 class ChannelCount(TypedDict):
     channel: Optional[int]
     """Channel index, or None for device-wide events."""
     reason: str
     count: int
 
+@type_check_only
 class Supervised(TypedDict):
     pulses: dict[str, npt.NDArray[Union[np.int64, np.float64]]]
     """``t_us``, ``channel``, ``phase_width_us``, ``interphase_gap_us`` (int64) and
@@ -202,6 +249,7 @@ def supervise(pattern: Pattern, limits: Optional[Limits] = None, *, tick_us: int
     the watchdog. A pattern that breaks the limits raises ``ViolationError`` listing every
     violation."""
 
+@final
 class KneeModel:
     """The seated knee model: quadriceps, hamstrings and shank (MODELS.md M1)."""
 
@@ -229,7 +277,9 @@ class KneeModel:
         """Columns keyed by unit-carrying names: ``t_s``, ``knee_flexion_deg``,
         ``knee_velocity_deg_s``, and per muscle ``<m>_force_N``, ``<m>_recruitment``,
         ``<m>_torque_N_m``, ``<m>_pi_c``, ``<m>_stiffness_N_per_m``, ``<m>_ce_strain``."""
-    def __eq__(self, other: object) -> bool: ...
+    def __eq__(self, other: object, /) -> bool: ...
+    def __reduce__(self) -> tuple[Any, tuple[str, Any]]:
+        """Pickling (``myostim._restore``), exact."""
 
 # --- Muscle models (MODELS.md M2–M4) ---------------------------------------------
 
@@ -343,12 +393,13 @@ def synthesize(
     error term in deg²·s. Raises SynthesisError for
     invalid requests; failure to converge is a status."""
 
+@final
 class SynthesisCost:
     """The cost a synthesis minimises (deg²·s + s), evaluated by the same Rust
     simulation without derivatives (for baselines such as scipy's L-BFGS-B)."""
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         model: KneeModel,
         *,
         strategy: _Strategy = "tracking",
@@ -356,7 +407,7 @@ class SynthesisCost:
         n_samples: int = 20,
         duration_s: float = 5.0,
         target_deg: float = 45.0,
-    ) -> None: ...
+    ) -> "SynthesisCost": ...
     @property
     def n_variables(self) -> int: ...
     @property
@@ -366,6 +417,9 @@ class SynthesisCost:
     @property
     def lower_us(self) -> float: ...
     def __call__(self, pw_us: _Values) -> float: ...
+    def __eq__(self, other: object, /) -> bool: ...
+    def __reduce__(self) -> tuple[Any, tuple[str, Any]]:
+        """Pickling (``myostim._restore``): the model and the options."""
 
 def coactuate(
     data: Union[str, PathLike[str]],
@@ -416,3 +470,26 @@ def coactuation_frame(
     torque_weight * |To|)``) subject to ``moment_arm_m.T @ (a * force_per_activation_N
     + passive_N) + To = moment_Nm``, ``0 <= a <= 1``, ``orthosis_lower_Nm <= To <=
     orthosis_upper_Nm``. ``moment_arm_m`` has shape (muscles, joints)."""
+
+# --- OpenSim tables ----------------------------------------------------------------
+
+@type_check_only
+class StoDict(TypedDict, total=False):
+    columns: dict[str, npt.NDArray[np.float64]]
+    """Label → column, in file order, ``time`` (s) first."""
+    name: Optional[str]
+    version: int
+    in_degrees: bool
+    metadata: dict[str, str]
+    """Other ``key=value`` header pairs, in file order."""
+    description: list[str]
+
+def read_sto(path: Union[str, PathLike[str]]) -> StoDict:
+    """Reads an OpenSim ``.sto``/``.mot`` file: columns as numpy arrays and the header
+    (name, version, inDegrees, other pairs, description lines). A malformed file raises
+    ``TableError`` naming the line."""
+
+def write_sto(path: Union[str, PathLike[str]], table: Mapping[str, Any]) -> None:
+    """Writes a dict of ``read_sto``'s form (only ``columns`` required) as an OpenSim
+    file, atomically; an invalid table (time not first or not increasing, columns of
+    different lengths) raises ``TableError``."""
