@@ -221,7 +221,7 @@ fn two_outputs_naming_one_path_are_refused_before_anything_runs() {
 }
 
 /// The example pattern made to last `seconds`.
-pub fn long_pattern(d: &Scratch, seconds: u32) -> PathBuf {
+fn long_pattern(d: &Scratch, seconds: u32) -> PathBuf {
     let text = fs::read_to_string(repo(PATTERN)).unwrap().replace(
         "\"duration_s\": 5.0",
         &format!("\"duration_s\": {seconds}.0"),

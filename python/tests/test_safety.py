@@ -509,6 +509,6 @@ def test_the_stubs_declare_the_safety_api():
     for name in ("Limits", "validate", "supervise", "MAX_CHANNELS", "DeviceError", "ViolationError"):
         assert name in top and name in myostim.__all__, name
     public = {n for n in dir(myostim.Limits) if not n.startswith("_")}
-    assert members["Limits"] - {"__init__", "__eq__"} == public
+    assert members["Limits"] - {"__init__", "__eq__", "__reduce__"} == public
     assert {"encode", "decode"} <= members["Pattern"]
     assert {"encode", "decode"} <= set(dir(myostim.Pattern))
