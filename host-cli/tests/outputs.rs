@@ -82,8 +82,9 @@ fn a_fifo_is_written_in_place_and_its_reader_gets_the_whole_output() {
     };
     let r = simulate(&fifo, &[]);
     assert_eq!(r.code, Some(0), "{r:#?}");
-    assert_eq!(reader.join().unwrap(), expected);
+    // Checked before waiting for the reader, which a replaced node would leave blocked.
     assert!(fs::metadata(&fifo).unwrap().file_type().is_fifo());
+    assert_eq!(reader.join().unwrap(), expected);
     assert_eq!(d.out_entries(), ["pipe"]);
 }
 
