@@ -97,6 +97,7 @@ wheel: setup-rust setup-python
 python-test: wheel
 	$(CARGO) build --release -q -p myostim-cli
 	cd python && MYOSTIM_BIN=$(MYOSTIM) ../$(PY) -m pytest -q
+	cd python && ../$(PY) -m mypy.stubtest myostim._native --allowlist stubtest-allowlist.txt --ignore-disjoint-bases
 
 bench: setup-rust wheel
 	$(CARGO) bench -p myostim-benches

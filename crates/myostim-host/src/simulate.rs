@@ -314,6 +314,8 @@ pub fn simulate_knee_in<T: Real>(
     };
     let mut traj = Trajectory::default();
     traj.t_s.reserve(rows as usize);
+    // Reported in simulated milliseconds.
+    let task = crate::progress::Task::start("simulating", duration.0 / 1000, "ms");
     let stats = pattern
         .with_core(|core| {
             knee::simulate(
@@ -323,7 +325,14 @@ pub fn simulate_knee_in<T: Real>(
                 &config,
                 duration,
                 options.output_every,
-                |o| traj.push(o),
+                |o| {
+                    traj.push(o);
+                    if task.reported() {
+                        if let Some(t) = traj.t_s.last() {
+                            task.set((t * 1000.0) as u64);
+                        }
+                    }
+                },
             )
         })
         .map_err(Error::Simulation)?;

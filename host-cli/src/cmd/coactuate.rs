@@ -3,14 +3,35 @@
 use anyhow::{Context, Result};
 use myostim_core::fatigue::{ExponentialFatigue, RienerFatigue};
 use myostim_host::coactuation::fatigue::{FatigueModel, FatigueOptions};
+use myostim_host::coactuation::output::FILES;
 use myostim_host::coactuation::run::{self, FesSettings, RunOptions};
 use myostim_host::coactuation::{CoactOptions, Cost, Dataset, ForceModel};
+use myostim_host::io::Outputs;
 
 use myostim_host::record::{record_coactuation, CoactuationSeries, Recorder};
 
 use crate::cli::{CoactuateArgs, CostKind, FatigueKind, ForceModelKind};
 
 pub fn run(args: &CoactuateArgs, quiet: bool) -> Result<()> {
+    crate::cmd::check_paths(
+        &[
+            ("--data", Some(&args.data)),
+            ("--muscles", args.muscles.as_deref()),
+            ("--kinematics", args.kinematics.as_deref()),
+            ("--sto", args.sto.as_deref()),
+        ],
+        &[
+            ("--out", Some(&args.out)),
+            ("--record", args.record.as_deref()),
+        ],
+        args.json,
+    )?;
+    let quiet = quiet || crate::cmd::to_stdout(&[args.record.as_deref()]);
+    // The directory is filled as a temporary sibling and renamed whole at the end; every
+    // output is put in place only if the run succeeds (and, with --fail-on-infeasible,
+    // solves every frame).
+    let mut outputs = Outputs::new();
+    let out_dir = outputs.dir(&args.out, &FILES)?;
     let data = match &args.sto {
         Some(dir) => {
             let muscles = args
@@ -68,8 +89,6 @@ pub fn run(args: &CoactuateArgs, quiet: bool) -> Result<()> {
         }),
     };
     opts.validate(&data)?;
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("cannot create the output directory {}", args.out.display()))?;
     let r = run::run(&data, &opts)?;
     let recording = match &args.record {
         Some(path) => Some((
@@ -78,15 +97,32 @@ pub fn run(args: &CoactuateArgs, quiet: bool) -> Result<()> {
         )),
         None => None,
     };
-    r.write(&args.out, &opts.coact)?;
+    r.write(&out_dir, &opts.coact)?;
     if let Some((path, bytes)) = recording {
-        myostim_host::io::write_atomic(path, |w| w.write_all(&bytes))?;
+        outputs.file(path, |w| w.write_all(&bytes))?;
     }
     warn_limited(&Limited::of(r.fes()));
     let summary = r.summary(&opts.coact);
     let unsolved = r.unsolved();
     let frames = r.status().len();
     let opts = &opts.coact;
+    if !unsolved.is_empty() {
+        let shown: Vec<String> = unsolved.iter().take(20).map(|i| i.to_string()).collect();
+        eprintln!(
+            "warning: {} frame(s) have no solution (nothing within the bounds meets the torque equality): {}{}",
+            unsolved.len(),
+            shown.join(", "),
+            if unsolved.len() > 20 { ", …" } else { "" }
+        );
+        if args.fail_on_infeasible {
+            // `outputs` is dropped uncommitted: its temporaries go, nothing is written.
+            anyhow::bail!(
+                "{} frame(s) have no solution (--fail-on-infeasible); nothing was written",
+                unsolved.len()
+            );
+        }
+    }
+    outputs.commit()?;
     if args.json {
         println!("{}", serde_json::to_string(&summary)?);
     } else if !quiet {
@@ -98,22 +134,6 @@ pub fn run(args: &CoactuateArgs, quiet: bool) -> Result<()> {
             opts.delta,
             args.out.display()
         );
-    }
-    if !unsolved.is_empty() {
-        let shown: Vec<String> = unsolved.iter().take(20).map(|i| i.to_string()).collect();
-        eprintln!(
-            "warning: {} frame(s) have no solution (nothing within the bounds meets the torque equality): {}{}",
-            unsolved.len(),
-            shown.join(", "),
-            if unsolved.len() > 20 { ", …" } else { "" }
-        );
-        if args.fail_on_infeasible {
-            anyhow::bail!(
-                "{} frame(s) have no solution (--fail-on-infeasible); the outputs were written to {}",
-                unsolved.len(),
-                args.out.display()
-            );
-        }
     }
     Ok(())
 }

@@ -36,6 +36,12 @@ fn parse_overrides(items: &[String]) -> Result<Vec<(String, f64)>> {
 }
 
 fn simulate(args: &MuscleSimulateArgs, quiet: bool) -> Result<()> {
+    crate::cmd::check_paths(
+        &[("--input", Some(&args.input))],
+        &[("--out", Some(&args.out))],
+        false,
+    )?;
+    let quiet = quiet || crate::cmd::to_stdout(&[Some(&args.out)]);
     let overrides = parse_overrides(&args.overrides)?;
     let params = thelen_params(
         args.max_isometric_force_n,
@@ -80,6 +86,12 @@ fn simulate(args: &MuscleSimulateArgs, quiet: bool) -> Result<()> {
 }
 
 fn ding(args: &DingArgs, quiet: bool) -> Result<()> {
+    crate::cmd::check_paths(
+        &[("--pulses", Some(&args.pulses))],
+        &[("--out", Some(&args.out))],
+        false,
+    )?;
+    let quiet = quiet || crate::cmd::to_stdout(&[Some(&args.out)]);
     let model = match args.model {
         DingKind::Ding2003 => DingModel::Ding2003,
         DingKind::Ding2007 => DingModel::Ding2007,

@@ -221,6 +221,28 @@ impl FatigueSummary {
     }
 }
 
+/// Every file a co-actuation output directory can hold (one cycle and fatigue runs): an
+/// existing directory holding nothing else may be replaced by a new run's
+/// ([`crate::io::Outputs::dir`]).
+pub const FILES: [&str; 16] = [
+    ACTIVATIONS_CSV,
+    FORCES_CSV,
+    ORTHOSIS_CSV,
+    MAX_FORCE_CSV,
+    FES_CSV,
+    CYCLE_SUMMARY,
+    "activations.sto",
+    "fes.sto",
+    FATIGUE_CYCLES_CSV,
+    FATIGUE_ACTIVATIONS_CSV,
+    FATIGUE_PSI_CSV,
+    FATIGUE_ORTHOSIS_CSV,
+    FATIGUE_FES_CSV,
+    FATIGUE_SUMMARY,
+    "fatigue_activations.sto",
+    "fatigue_fes.sto",
+];
+
 /// Writes columns as CSV; NaN is written as an empty field (no value).
 pub fn write_table(w: &mut dyn Write, names: &[String], cols: &[&[f64]]) -> std::io::Result<()> {
     writeln!(w, "{}", names.join(","))?;
