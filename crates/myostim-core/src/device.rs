@@ -176,12 +176,42 @@ static CRC_TABLE: [u32; 256] = crc_table();
 
 /// CRC-32/ISO-HDLC of `data` (check value: `crc32(b"123456789") == 0xCBF4_3926`).
 pub fn crc32(data: &[u8]) -> u32 {
-    let mut c = 0xFFFF_FFFFu32;
-    for &b in data {
-        let idx = ((c ^ u32::from(b)) & 0xFF) as usize;
-        c = CRC_TABLE.get(idx).copied().unwrap_or(0) ^ (c >> 8);
+    let mut c = Crc32::new();
+    c.update(data);
+    c.finish()
+}
+
+/// [`crc32`] computed piece by piece: `update` with each piece in order, then `finish`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Crc32(u32);
+
+impl Default for Crc32 {
+    fn default() -> Self {
+        Self::new()
     }
-    c ^ 0xFFFF_FFFF
+}
+
+impl Crc32 {
+    /// Nothing hashed yet.
+    pub const fn new() -> Self {
+        Crc32(0xFFFF_FFFF)
+    }
+
+    /// Hashes `data` after what was hashed so far.
+    #[inline]
+    pub fn update(&mut self, data: &[u8]) {
+        let mut c = self.0;
+        for &b in data {
+            let idx = ((c ^ u32::from(b)) & 0xFF) as usize;
+            c = CRC_TABLE.get(idx).copied().unwrap_or(0) ^ (c >> 8);
+        }
+        self.0 = c;
+    }
+
+    /// The CRC of everything hashed.
+    pub fn finish(self) -> u32 {
+        self.0 ^ 0xFFFF_FFFF
+    }
 }
 
 impl DevicePattern {
@@ -385,6 +415,342 @@ fn decode_in_place(bytes: &[u8], out: &mut DevicePattern) -> Result<(), DecodeEr
     out.check()
 }
 
+/// The largest element of the device form [`StreamDecoder`] holds while it is
+/// incomplete (bytes): `Option<Limits>` with every varint at its longest is 617.
+pub const STREAM_CARRY: usize = 640;
+
+/// Where a [`StreamDecoder`] is in the device form.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Stage {
+    Version,
+    End,
+    ChannelCount,
+    Channels { left: usize },
+    SampleCount,
+    Samples { left: usize },
+    Limits,
+    Done,
+}
+
+/// Why a piece of an upload was not taken.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FeedError {
+    /// The piece does not start where the previous one ended.
+    BadOffset {
+        /// The offset expected (bytes received so far).
+        expected: u32,
+    },
+    /// The piece goes past the length announced at the start.
+    PastEnd {
+        /// The announced length (bytes).
+        len: u32,
+    },
+}
+
+/// [`decode_into`] for bytes that arrive in pieces (an upload over a link): each piece
+/// is hashed and parsed as it comes, element by element, straight into the output
+/// pattern, so the device keeps no copy of the encoded bytes (only an incomplete
+/// element, at most [`STREAM_CARRY`] bytes). [`StreamDecoder::finish`] gives exactly
+/// what [`decode_into`] gives for the same bytes, the same error in the same order of
+/// checks (length, CRC, version, payload, trailing bytes, content), and leaves the
+/// output empty on any error.
+#[derive(Debug, Clone)]
+pub struct StreamDecoder {
+    len: u32,
+    received: u32,
+    crc: Crc32,
+    saved: [u8; 4],
+    version: u8,
+    stage: Stage,
+    failed: bool,
+    trailing: u32,
+    carry: [u8; STREAM_CARRY],
+    carry_len: usize,
+}
+
+/// A postcard sequence's length, read as postcard's own `deserialize_seq` reads it: a
+/// varint of the target's `usize` (postcard's `u32` on a 32-bit MCU, `u64` on a 64-bit
+/// host, the same limits on the varint's length).
+fn seq_len<'de>(
+    de: &mut postcard::Deserializer<'de, postcard::de_flavors::Slice<'de>>,
+) -> Result<usize, postcard::Error> {
+    use serde::de::Deserialize;
+    #[cfg(target_pointer_width = "64")]
+    let n = u64::deserialize(de)?;
+    #[cfg(not(target_pointer_width = "64"))]
+    let n = u32::deserialize(de)?;
+    usize::try_from(n).map_err(|_| postcard::Error::DeserializeBadVarint)
+}
+
+/// What parsing one element from the front of the carried bytes gave.
+enum Step {
+    /// Parsed; this many bytes used.
+    Took(usize),
+    /// More bytes are needed.
+    More,
+    /// The bytes cannot be this element.
+    Bad,
+}
+
+impl StreamDecoder {
+    /// A decoder for `len` bytes (the whole device form, CRC included).
+    pub const fn new(len: u32) -> Self {
+        StreamDecoder {
+            len,
+            received: 0,
+            crc: Crc32::new(),
+            saved: [0; 4],
+            version: 0,
+            stage: Stage::Version,
+            failed: false,
+            trailing: 0,
+            carry: [0; STREAM_CARRY],
+            carry_len: 0,
+        }
+    }
+
+    /// Starts again for `len` bytes, emptying `out`.
+    pub fn restart(&mut self, len: u32, out: &mut DevicePattern) {
+        self.len = len;
+        self.received = 0;
+        self.crc = Crc32::new();
+        self.saved = [0; 4];
+        self.version = 0;
+        self.stage = Stage::Version;
+        self.failed = false;
+        self.trailing = 0;
+        self.carry_len = 0;
+        out.clear();
+    }
+
+    /// The announced length (bytes).
+    pub fn len(&self) -> u32 {
+        self.len
+    }
+
+    /// True when the announced length is 0.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// Bytes received so far.
+    pub fn received(&self) -> u32 {
+        self.received
+    }
+
+    /// Takes the piece at `offset` (which must be [`StreamDecoder::received`]), parsing
+    /// what it completes into `out`. A refused piece changes nothing.
+    pub fn feed(
+        &mut self,
+        offset: u32,
+        data: &[u8],
+        out: &mut DevicePattern,
+    ) -> Result<(), FeedError> {
+        if offset != self.received {
+            return Err(FeedError::BadOffset {
+                expected: self.received,
+            });
+        }
+        let n = u32::try_from(data.len()).map_err(|_| FeedError::PastEnd { len: self.len })?;
+        if n > self.len - self.received {
+            return Err(FeedError::PastEnd { len: self.len });
+        }
+        let body_len = self.len.saturating_sub(4);
+        // The body part of the piece, then the CRC's bytes.
+        let in_body = body_len.saturating_sub(self.received).min(n) as usize;
+        let (body, crc) = data.split_at(in_body);
+        self.crc.update(body);
+        self.parse(body, out);
+        for (k, &b) in crc.iter().enumerate() {
+            let at = (self.received as usize + in_body + k).saturating_sub(body_len as usize);
+            if let Some(s) = self.saved.get_mut(at) {
+                *s = b;
+            }
+        }
+        self.received += n;
+        Ok(())
+    }
+
+    fn parse(&mut self, mut body: &[u8], out: &mut DevicePattern) {
+        while !body.is_empty() {
+            if self.failed {
+                return;
+            }
+            if self.stage == Stage::Done {
+                self.trailing = self.trailing.saturating_add(body.len() as u32);
+                return;
+            }
+            if self.stage == Stage::Version {
+                if let Some((&v, rest)) = body.split_first() {
+                    self.version = v;
+                    self.stage = Stage::End;
+                    body = rest;
+                }
+                continue;
+            }
+            let free = STREAM_CARRY - self.carry_len;
+            let n = free.min(body.len());
+            let (now, rest) = body.split_at(n);
+            if let Some(dst) = self.carry.get_mut(self.carry_len..self.carry_len + n) {
+                dst.copy_from_slice(now);
+            }
+            self.carry_len += n;
+            body = rest;
+            self.drain(out);
+            if self.carry_len == STREAM_CARRY && !self.failed && self.stage != Stage::Done {
+                // An element larger than any the device form has.
+                self.failed = true;
+            }
+        }
+    }
+
+    /// Parses every complete element in the carried bytes.
+    fn drain(&mut self, out: &mut DevicePattern) {
+        let mut at = 0usize;
+        loop {
+            let bytes = self.carry.get(at..self.carry_len).unwrap_or(&[]);
+            if self.stage == Stage::Done {
+                self.trailing = self.trailing.saturating_add(bytes.len() as u32);
+                at = self.carry_len;
+                break;
+            }
+            if bytes.is_empty() {
+                break;
+            }
+            match Self::step(&mut self.stage, bytes, out) {
+                Step::Took(k) => at += k,
+                Step::More => break,
+                Step::Bad => {
+                    self.failed = true;
+                    break;
+                }
+            }
+        }
+        self.carry.copy_within(at..self.carry_len, 0);
+        self.carry_len -= at;
+    }
+
+    fn step(stage: &mut Stage, bytes: &[u8], out: &mut DevicePattern) -> Step {
+        use serde::de::Deserialize;
+        let mut de = postcard::Deserializer::from_bytes(bytes);
+        let r: Result<Stage, postcard::Error> = (|| {
+            Ok(match *stage {
+                Stage::Version | Stage::Done => *stage,
+                Stage::End => {
+                    out.end = Micros::deserialize(&mut de)?;
+                    Stage::ChannelCount
+                }
+                Stage::ChannelCount => match seq_len(&mut de)? {
+                    n if n > MAX_CHANNELS => return Err(postcard::Error::DeserializeBadEncoding),
+                    0 => Stage::SampleCount,
+                    n => Stage::Channels { left: n },
+                },
+                Stage::Channels { left } => {
+                    let c = DeviceChannel::deserialize(&mut de)?;
+                    out.channels
+                        .push(c)
+                        .map_err(|_| postcard::Error::DeserializeBadEncoding)?;
+                    if left > 1 {
+                        Stage::Channels { left: left - 1 }
+                    } else {
+                        Stage::SampleCount
+                    }
+                }
+                Stage::SampleCount => match seq_len(&mut de)? {
+                    n if n > MAX_SAMPLES => return Err(postcard::Error::DeserializeBadEncoding),
+                    0 => Stage::Limits,
+                    n => Stage::Samples { left: n },
+                },
+                Stage::Samples { left } => {
+                    let s = Sample::<f32>::deserialize(&mut de)?;
+                    out.samples
+                        .push(s)
+                        .map_err(|_| postcard::Error::DeserializeBadEncoding)?;
+                    if left > 1 {
+                        Stage::Samples { left: left - 1 }
+                    } else {
+                        Stage::Limits
+                    }
+                }
+                Stage::Limits => {
+                    out.limits = Option::<Limits>::deserialize(&mut de)?;
+                    Stage::Done
+                }
+            })
+        })();
+        match r {
+            Ok(next) => match de.finalize() {
+                Ok(rest) => {
+                    *stage = next;
+                    Step::Took(bytes.len() - rest.len())
+                }
+                Err(_) => Step::Bad,
+            },
+            Err(postcard::Error::DeserializeUnexpectedEnd) => Step::More,
+            Err(_) => Step::Bad,
+        }
+    }
+
+    /// The whole upload checked as [`decode_into`] checks it: `Ok` leaves the pattern
+    /// in `out`, an error leaves `out` empty. Fewer bytes than announced is
+    /// [`FinishError::Incomplete`].
+    pub fn finish(&mut self, out: &mut DevicePattern) -> Result<(), FinishError> {
+        if self.received != self.len {
+            out.clear();
+            return Err(FinishError::Incomplete {
+                received: self.received,
+                len: self.len,
+            });
+        }
+        let r = self.verdict(out);
+        if r.is_err() {
+            out.clear();
+        }
+        r.map_err(FinishError::Decode)
+    }
+
+    fn verdict(&self, out: &DevicePattern) -> Result<(), DecodeError> {
+        let len = self.len as usize;
+        if len < 5 {
+            return Err(DecodeError::TooShort { len });
+        }
+        let saved = u32::from_le_bytes(self.saved);
+        let computed = self.crc.finish();
+        if saved != computed {
+            return Err(DecodeError::BadCrc { saved, computed });
+        }
+        if self.version != VERSION {
+            return Err(DecodeError::BadVersion {
+                found: self.version,
+                expected: VERSION,
+            });
+        }
+        if self.failed || self.stage != Stage::Done {
+            return Err(DecodeError::Malformed);
+        }
+        if self.trailing > 0 {
+            return Err(DecodeError::TrailingBytes {
+                count: self.trailing as usize,
+            });
+        }
+        out.check()
+    }
+}
+
+/// Why [`StreamDecoder::finish`] refused an upload.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum FinishError {
+    /// Fewer bytes arrived than were announced.
+    Incomplete {
+        /// Bytes received.
+        received: u32,
+        /// Bytes announced.
+        len: u32,
+    },
+    /// The bytes are refused, as [`decode_into`] refuses them.
+    Decode(DecodeError),
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -582,5 +948,86 @@ mod tests {
         let crc = crc32(&buf[..n - 4]);
         buf[n - 4..n].copy_from_slice(&crc.to_le_bytes());
         assert_eq!(decode(&buf[..n]), Err(DecodeError::Malformed));
+    }
+
+    /// The streaming decoder gives what `decode_into` gives, for every corruption of
+    /// the example's bytes (each byte set to a spread of values, CRC fixed or not),
+    /// every truncation and extension, fed in pieces of 1 to 64 bytes.
+    #[test]
+    fn streaming_decoding_equals_decode_into() {
+        let p = example();
+        let mut buf = [0u8; 4096];
+        let n = encode(&p, &mut buf).unwrap();
+        let good = buf[..n].to_vec();
+        let body = &good[..n - 4];
+        let mut a = DevicePattern::new();
+        let mut b = DevicePattern::new();
+        let mut dec = StreamDecoder::new(0);
+        let mut piece = 1usize;
+        let mut check = |bytes: &[u8]| {
+            let want = decode_into(bytes, &mut a);
+            dec.restart(bytes.len() as u32, &mut b);
+            let mut at = 0;
+            while at < bytes.len() {
+                let k = piece.min(bytes.len() - at);
+                dec.feed(at as u32, &bytes[at..at + k], &mut b).unwrap();
+                at += k;
+                piece = piece % 64 + 1;
+            }
+            let got = dec.finish(&mut b);
+            assert_eq!(got, want.map_err(FinishError::Decode), "{bytes:?}");
+            assert_eq!(a, b);
+        };
+        check(&good);
+        let mut cases = 0;
+        for i in 0..body.len() {
+            for v in [0u8, 1, 2, 0x7f, 0x80, 0xff, body[i] ^ 1] {
+                let mut m = body.to_vec();
+                m[i] = v;
+                check(&with_crc(&m));
+                let mut raw = good.clone();
+                raw[i] = v;
+                check(&raw);
+                cases += 2;
+            }
+        }
+        for k in 0..n {
+            check(&good[..k]);
+            check(&with_crc(&body[..k.min(body.len())]));
+            cases += 2;
+        }
+        for extra in [&[0u8][..], &[1, 2, 3], &[0x80; 700]] {
+            let mut m = body.to_vec();
+            m.extend_from_slice(extra);
+            check(&with_crc(&m));
+            cases += 1;
+        }
+        assert!(cases > 2000, "{cases} cases");
+    }
+
+    #[test]
+    fn a_stream_refuses_misplaced_pieces_and_an_early_finish() {
+        let p = example();
+        let mut buf = [0u8; 4096];
+        let n = encode(&p, &mut buf).unwrap();
+        let mut out = DevicePattern::new();
+        let mut dec = StreamDecoder::new(n as u32);
+        dec.feed(0, &buf[..10], &mut out).unwrap();
+        assert_eq!(
+            dec.feed(5, &buf[5..20], &mut out),
+            Err(FeedError::BadOffset { expected: 10 })
+        );
+        assert_eq!(
+            dec.feed(10, &buf[10..n + 1], &mut out),
+            Err(FeedError::PastEnd { len: n as u32 })
+        );
+        assert_eq!(
+            dec.finish(&mut out),
+            Err(FinishError::Incomplete {
+                received: 10,
+                len: n as u32
+            })
+        );
+        assert_eq!(out, DevicePattern::new());
     }
 }

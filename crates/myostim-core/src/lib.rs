@@ -22,6 +22,8 @@
 //!   and the check of a pattern against limits.
 //! * [`stimulator`]: a pattern played through the scheduler and the supervisor.
 //! * [`device`]: the device form of a pattern (postcard, version byte, CRC-32).
+//! * [`link`]: the device link: framed messages between a host and the stimulator,
+//!   and the stimulator's side of it ([`link::LinkDevice`]).
 //! * [`activation`]: the Hammerstein FES activation (recruitment Su, Watanabe frequency
 //!   factor Sf, second-order linear dynamics) and the Nagano–Gerritsen first-order
 //!   activation (MODELS.md M2).
@@ -53,6 +55,7 @@ pub mod fatigue;
 pub mod hill;
 pub mod inversion;
 pub mod knee;
+pub mod link;
 pub mod muscle;
 pub mod pattern;
 mod real;

@@ -375,6 +375,14 @@ impl<'a, T: Real> Channel<'a, T> {
     pub fn pulses(&self, end: Micros) -> PulseTimes<'a, T> {
         PulseTimes {
             samples: self.samples,
+            state: self.cursor(end),
+        }
+    }
+
+    /// The same pulses as a [`PulseCursor`], which does not borrow the samples (each
+    /// [`PulseCursor::next_pulse`] is given them).
+    pub fn cursor(&self, end: Micros) -> PulseCursor<T> {
+        PulseCursor {
             shape: self.train,
             end: end.0,
             cursor: 0,
@@ -454,13 +462,44 @@ struct Ahead {
     ended: bool,
 }
 
-/// Iterator over the pulses of one channel (see the module docs for the timing rule).
-/// Allocation-free; each call advances a cursor, so a whole channel costs O(pulses +
-/// samples): a sample's period is computed once, and the ramp-down's look-ahead steps
-/// one group per group ([`Ahead`]).
+/// Iterator over the pulses of one channel (see the module docs for the timing rule):
+/// the channel's samples and a [`PulseCursor`].
 #[derive(Debug, Clone)]
 pub struct PulseTimes<'a, T = f64> {
     samples: &'a [Sample<T>],
+    state: PulseCursor<T>,
+}
+
+impl<'a, T: Real> PulseTimes<'a, T> {
+    /// The index (in the channel's samples) of the sample the last pulse returned by
+    /// `next` comes from: its width is that sample's. 0 before the first pulse.
+    pub fn sample(&self) -> usize {
+        self.state.cursor
+    }
+
+    /// The position in the channel, without the borrow of its samples: continue with
+    /// [`PulseCursor::next_pulse`] on the same samples.
+    pub fn into_cursor(self) -> PulseCursor<T> {
+        self.state
+    }
+}
+
+impl<'a, T: Real> Iterator for PulseTimes<'a, T> {
+    type Item = Pulse<T>;
+
+    fn next(&mut self) -> Option<Pulse<T>> {
+        self.state.next_pulse(self.samples)
+    }
+}
+
+/// The position of [`PulseTimes`] in a channel, without the borrow of its samples:
+/// each [`PulseCursor::next_pulse`] is given them (always the same ones). A player that
+/// holds cursors instead of iterators can own the pattern it plays, or swap it while
+/// stopped. Allocation-free; each call advances a cursor, so a whole channel costs
+/// O(pulses + samples): a sample's period is computed once, and the ramp-down's
+/// look-ahead steps one group per group ([`Ahead`]).
+#[derive(Debug, Clone)]
+pub struct PulseCursor<T = f64> {
     shape: TrainShape,
     end: u64,
     cursor: usize,
@@ -477,24 +516,26 @@ pub struct PulseTimes<'a, T = f64> {
     ahead: Ahead,
 }
 
-impl<'a, T: Real> PulseTimes<'a, T> {
+impl<T: Real> PulseCursor<T> {
     /// The active sample in force at `t` (from cursor `from` on), with its index.
-    fn active_at(&self, from: usize, t: u64) -> Option<(usize, &'a Sample<T>)> {
+    fn active_at<'s>(
+        &self,
+        samples: &'s [Sample<T>],
+        from: usize,
+        t: u64,
+    ) -> Option<(usize, &'s Sample<T>)> {
         if t >= self.end {
             return None;
         }
         let mut i = from;
-        while let Some(next) = self.samples.get(i + 1) {
+        while let Some(next) = samples.get(i + 1) {
             if next.start.0 <= t {
                 i += 1;
             } else {
                 break;
             }
         }
-        self.samples
-            .get(i)
-            .filter(|s| s.is_active())
-            .map(|s| (i, s))
+        samples.get(i).filter(|s| s.is_active()).map(|s| (i, s))
     }
 
     /// The index (in the channel's samples) of the sample the last pulse returned by
@@ -520,7 +561,14 @@ impl<'a, T: Real> PulseTimes<'a, T> {
     /// `continues`: the onset continues the train of the previous one, whose look-ahead
     /// counted it first (the same onsets follow, with the same periods and samples), so
     /// the look-ahead carries on from where it stopped.
-    fn remaining_in_train(&mut self, t: u64, period: u64, continues: bool, cap: u8) -> u8 {
+    fn remaining_in_train(
+        &mut self,
+        samples: &[Sample<T>],
+        t: u64,
+        period: u64,
+        continues: bool,
+        cap: u8,
+    ) -> u8 {
         let mut a = if continues {
             Ahead {
                 count: self.ahead.count.saturating_sub(1),
@@ -537,7 +585,7 @@ impl<'a, T: Real> PulseTimes<'a, T> {
         };
         while !a.ended && a.count < cap {
             a.t = a.t.saturating_add(a.period);
-            match self.active_at(a.from, a.t) {
+            match self.active_at(samples, a.from, a.t) {
                 Some((i, s)) => {
                     a.count += 1;
                     // The same sample has the same period: computed again only for a
@@ -557,7 +605,13 @@ impl<'a, T: Real> PulseTimes<'a, T> {
         a.count
     }
 
-    fn ramp_scale(&mut self, t: u64, period: u64, continues: bool) -> Option<(u32, u32)> {
+    fn ramp_scale(
+        &mut self,
+        samples: &[Sample<T>],
+        t: u64,
+        period: u64,
+        continues: bool,
+    ) -> Option<(u32, u32)> {
         let k = self.group_in_train;
         let up = u32::from(self.shape.ramp_up_pulses);
         let down = self.shape.ramp_down_pulses;
@@ -566,7 +620,7 @@ impl<'a, T: Real> PulseTimes<'a, T> {
             scale = Some((k, up + 1));
         }
         if down > 0 {
-            let r = u32::from(self.remaining_in_train(t, period, continues, down));
+            let r = u32::from(self.remaining_in_train(samples, t, period, continues, down));
             if r < u32::from(down) {
                 let d = (r + 1, u32::from(down) + 1);
                 // Keep the smaller of the two fractions.
@@ -584,10 +638,10 @@ impl<'a, T: Real> PulseTimes<'a, T> {
     }
 }
 
-impl<'a, T: Real> Iterator for PulseTimes<'a, T> {
-    type Item = Pulse<T>;
-
-    fn next(&mut self) -> Option<Pulse<T>> {
+impl<T: Real> PulseCursor<T> {
+    /// The next pulse of the channel whose samples are `samples` (those the cursor was
+    /// made for: [`Channel::cursor`] or [`PulseTimes::into_cursor`]).
+    pub fn next_pulse(&mut self, samples: &[Sample<T>]) -> Option<Pulse<T>> {
         loop {
             if let Some(g) = self.group.as_mut() {
                 if g.next < self.shape.burst {
@@ -615,19 +669,19 @@ impl<'a, T: Real> Iterator for PulseTimes<'a, T> {
                 self.candidate = None;
                 return None;
             }
-            while let Some(next) = self.samples.get(self.cursor + 1) {
+            while let Some(next) = samples.get(self.cursor + 1) {
                 if next.start.0 <= t {
                     self.cursor += 1;
                 } else {
                     break;
                 }
             }
-            let s = *self.samples.get(self.cursor)?;
+            let s = *samples.get(self.cursor)?;
             let period = match s.is_active().then(|| self.period_of(self.cursor, &s)) {
                 Some(Some(p)) => p,
                 _ => {
                     // Inactive: the next chance is the next sample's start.
-                    self.candidate = self.samples.get(self.cursor + 1).map(|n| n.start.0);
+                    self.candidate = samples.get(self.cursor + 1).map(|n| n.start.0);
                     self.last_onset = None;
                     continue;
                 }
@@ -640,7 +694,7 @@ impl<'a, T: Real> Iterator for PulseTimes<'a, T> {
             } else {
                 1
             };
-            let amplitude = match self.ramp_scale(t, period, continues) {
+            let amplitude = match self.ramp_scale(samples, t, period, continues) {
                 Some((num, den)) => {
                     // num ≤ den ≤ 256 are exact in T, and their quotient in T is the
                     // f64 quotient rounded to T (f32: the test

@@ -11,7 +11,9 @@
 use crate::Real;
 
 /// One phase of a pulse.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize,
+)]
 pub struct Phase {
     /// Current amplitude (µA).
     pub amplitude_ua: u32,
@@ -28,7 +30,7 @@ impl Phase {
 }
 
 /// A biphasic pulse as the output stage delivers it.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
 pub struct BiphasicPulse {
     /// Leading-edge time (µs on the stimulation clock).
     pub t_us: u64,

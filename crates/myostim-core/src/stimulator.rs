@@ -15,7 +15,7 @@
 //! A pattern is checked whole against the limits before anything plays
 //! ([`check_pattern`]); one violation and it is refused.
 
-use crate::pattern::{Pattern, Pulse, PulseTimes};
+use crate::pattern::{Channel, Pattern, Pulse, PulseCursor, Sample};
 use crate::safety::{
     check_pattern, Event, EventSink, Limits, Quantized, Scheduler, Supervisor, MAX_CHANNELS,
 };
@@ -54,10 +54,27 @@ impl core::fmt::Display for PlayError {
     }
 }
 
-/// A pattern being played (see the module docs).
+/// The channels' samples a [`Player`] plays, given to it at each tick: a pattern's
+/// channels, or any store that keeps the same samples for the whole play.
+pub trait ChannelSamples<T> {
+    /// The samples of channel `channel` (empty if there is no such channel).
+    fn samples(&self, channel: usize) -> &[Sample<T>];
+}
+
+impl<T> ChannelSamples<T> for [Channel<'_, T>] {
+    #[inline]
+    fn samples(&self, channel: usize) -> &[Sample<T>] {
+        self.get(channel).map_or(&[], |c| c.samples)
+    }
+}
+
+/// The state of a pattern being played, without a borrow of the pattern: each
+/// [`Player::tick`] is given the pattern's samples ([`ChannelSamples`], always the same
+/// ones). A device that owns its pattern storage keeps a `Player` next to it;
+/// [`Stimulator`] is a `Player` with its pattern borrowed.
 #[derive(Debug, Clone)]
-pub struct Stimulator<'a, T: Real = f32> {
-    streams: [Option<PulseTimes<'a, T>>; MAX_CHANNELS],
+pub struct Player<T: Real = f32> {
+    cursors: [Option<PulseCursor<T>>; MAX_CHANNELS],
     heads: [Option<Pulse<T>>; MAX_CHANNELS],
     /// How many of `heads` are the pattern's channels (the others stay `None`).
     channels: usize,
@@ -68,10 +85,10 @@ pub struct Stimulator<'a, T: Real = f32> {
     supervisor: Supervisor,
 }
 
-impl<'a, T: Real> Stimulator<'a, T> {
+impl<T: Real> Player<T> {
     /// Checks the pattern against the limits and prepares to play it from time 0; the
     /// watchdog is fed at 0.
-    pub fn new(pattern: &Pattern<'a, T>, limits: Limits) -> Result<Self, PlayError> {
+    pub fn new(pattern: &Pattern<'_, T>, limits: Limits) -> Result<Self, PlayError> {
         limits.check().map_err(PlayError::Limits)?;
         let mut first = None;
         let count = check_pattern(pattern, &limits, |v| {
@@ -83,24 +100,24 @@ impl<'a, T: Real> Stimulator<'a, T> {
             return Err(PlayError::Pattern { first, count });
         }
         let supervisor = Supervisor::new(limits, 0).map_err(PlayError::Limits)?;
-        let mut streams: [Option<PulseTimes<'a, T>>; MAX_CHANNELS] = Default::default();
+        let mut cursors: [Option<PulseCursor<T>>; MAX_CHANNELS] = Default::default();
         let mut heads: [Option<Pulse<T>>; MAX_CHANNELS] = [None; MAX_CHANNELS];
         let mut gaps = [(T::zero(), Some(0)); MAX_CHANNELS];
         for (i, c) in pattern.channels.iter().enumerate().take(MAX_CHANNELS) {
-            let mut p = c.pulses(pattern.end);
+            let mut p = c.cursor(pattern.end);
             if let Some(h) = heads.get_mut(i) {
-                *h = p.next();
+                *h = p.next_pulse(c.samples);
             }
             if let Some(g) = gaps.get_mut(i) {
                 let gap = T::from_f64(f64::from(c.train.interphase_gap_us));
                 *g = (gap, quantize(gap, 1.0));
             }
-            if let Some(s) = streams.get_mut(i) {
+            if let Some(s) = cursors.get_mut(i) {
                 *s = Some(p);
             }
         }
-        Ok(Stimulator {
-            streams,
+        Ok(Player {
+            cursors,
             heads,
             channels: pattern.channels.len().min(MAX_CHANNELS),
             gaps,
@@ -131,6 +148,12 @@ impl<'a, T: Real> Stimulator<'a, T> {
         self.heads.iter().all(Option::is_none)
     }
 
+    /// The nominal time (µs) of the next pulse the pattern asks for, if any: a tick
+    /// `[now, now + tick)` offers a pulse exactly when this is before `now + tick`.
+    pub fn next_pulse_us(&self) -> Option<u64> {
+        self.earliest().map(|(_, t)| t)
+    }
+
     /// The earliest pending pulse: its channel and nominal time.
     fn earliest(&self) -> Option<(usize, u64)> {
         let mut best: Option<(usize, u64)> = None;
@@ -144,10 +167,12 @@ impl<'a, T: Real> Stimulator<'a, T> {
         best
     }
 
-    /// Plays `[now_us, now_us + tick_us)`; emitted pulses go to `pulses`, events to
-    /// `events`. Returns false when the outputs are disabled (e-stop or watchdog).
-    pub fn tick(
+    /// Plays `[now_us, now_us + tick_us)` of the pattern whose samples are `samples`
+    /// (those it was made from); emitted pulses go to `pulses`, events to `events`.
+    /// Returns false when the outputs are disabled (e-stop or watchdog).
+    pub fn tick<S: ChannelSamples<T> + ?Sized>(
         &mut self,
+        samples: &S,
         now_us: u64,
         tick_us: u32,
         pulses: &mut impl FnMut(&BiphasicPulse),
@@ -163,8 +188,10 @@ impl<'a, T: Real> Stimulator<'a, T> {
             let Some(pulse) = self.heads.get_mut(ch).and_then(Option::take) else {
                 break;
             };
-            if let (Some(stream), Some(head)) = (self.streams.get_mut(ch), self.heads.get_mut(ch)) {
-                *head = stream.as_mut().and_then(Iterator::next);
+            if let (Some(cursor), Some(head)) = (self.cursors.get_mut(ch), self.heads.get_mut(ch)) {
+                *head = cursor
+                    .as_mut()
+                    .and_then(|c| c.next_pulse(samples.samples(ch)));
             }
             let (gap, gap_q) = self.gaps.get(ch).copied().unwrap_or((T::zero(), Some(0)));
             let cmd = PulseCommand {
@@ -194,6 +221,59 @@ impl<'a, T: Real> Stimulator<'a, T> {
             }
         }
         enabled && self.supervisor.outputs_enabled()
+    }
+}
+
+/// A pattern being played (see the module docs): a [`Player`] and the pattern it
+/// borrows.
+#[derive(Debug, Clone)]
+pub struct Stimulator<'a, T: Real = f32> {
+    channels: &'a [Channel<'a, T>],
+    player: Player<T>,
+}
+
+impl<'a, T: Real> Stimulator<'a, T> {
+    /// Checks the pattern against the limits and prepares to play it from time 0; the
+    /// watchdog is fed at 0.
+    pub fn new(pattern: &Pattern<'a, T>, limits: Limits) -> Result<Self, PlayError> {
+        Ok(Stimulator {
+            channels: pattern.channels,
+            player: Player::new(pattern, limits)?,
+        })
+    }
+
+    /// The supervisor (to feed its watchdog, press the emergency stop, re-arm, read the
+    /// counters).
+    pub fn supervisor(&mut self) -> &mut Supervisor {
+        self.player.supervisor()
+    }
+
+    /// The supervisor, read-only.
+    pub fn supervisor_ref(&self) -> &Supervisor {
+        self.player.supervisor_ref()
+    }
+
+    /// The pattern's end.
+    pub fn end(&self) -> Micros {
+        self.player.end()
+    }
+
+    /// True once every pulse the pattern asks for has been offered.
+    pub fn finished(&self) -> bool {
+        self.player.finished()
+    }
+
+    /// Plays `[now_us, now_us + tick_us)`; emitted pulses go to `pulses`, events to
+    /// `events`. Returns false when the outputs are disabled (e-stop or watchdog).
+    pub fn tick(
+        &mut self,
+        now_us: u64,
+        tick_us: u32,
+        pulses: &mut impl FnMut(&BiphasicPulse),
+        events: &mut impl EventSink,
+    ) -> bool {
+        self.player
+            .tick(self.channels, now_us, tick_us, pulses, events)
     }
 }
 
