@@ -72,6 +72,73 @@ pub enum Command {
     /// Share a gait cycle's joint moments between stimulated muscles and orthosis motors
     /// (paper 3), with FES profiles and optionally fatigue.
     Coactuate(CoactuateArgs),
+    /// The stimulator over its serial link: info, upload, run, emergency stop.
+    #[command(subcommand)]
+    Device(DeviceCommand),
+}
+
+/// Which device: a serial port, or a simulated one.
+#[derive(Debug, clap::Args)]
+pub struct DeviceTarget {
+    /// The device's serial port (e.g. /dev/ttyACM0, /dev/pts/3).
+    #[arg(long, value_name = "PORT")]
+    pub port: Option<String>,
+    /// A simulated device instead (the firmware's link code on a pseudo-terminal).
+    #[arg(long, conflicts_with = "port")]
+    pub sim: bool,
+}
+
+/// `myostim device …`
+#[derive(Debug, Subcommand)]
+pub enum DeviceCommand {
+    /// Print the device's versions, limits and state.
+    #[command(after_help = EXIT_CODES)]
+    Info {
+        #[command(flatten)]
+        target: DeviceTarget,
+    },
+    /// Upload a pattern (JSON or device form); the device checks it whole and commits it.
+    #[command(after_help = EXIT_CODES)]
+    Upload {
+        /// The pattern (JSON or device form).
+        file: PathBuf,
+        /// Limits to embed in a JSON pattern (TOML).
+        #[arg(long)]
+        limits: Option<PathBuf>,
+        #[command(flatten)]
+        target: DeviceTarget,
+    },
+    /// Upload, start, feed the watchdog and collect what the device delivered, until the
+    /// pattern's end (Ctrl-C: emergency stop). Outputs as `pattern supervise` writes them.
+    #[command(after_help = EXIT_CODES)]
+    Run {
+        /// The pattern (JSON or device form).
+        file: PathBuf,
+        /// Limits to embed in a JSON pattern (TOML).
+        #[arg(long)]
+        limits: Option<PathBuf>,
+        /// Where to write the delivered pulses (CSV, as `pattern supervise --out`).
+        #[arg(long)]
+        out: PathBuf,
+        /// Where to write the safety events (CSV, as `pattern supervise --events`).
+        #[arg(long)]
+        events: Option<PathBuf>,
+        /// Also write the run as an MCAP recording (/stim/pulses, /safety/events).
+        #[arg(long, value_name = "FILE.mcap")]
+        record: Option<PathBuf>,
+        /// Heartbeat period (ms); the device's watchdog stops it after its timeout
+        /// without one.
+        #[arg(long, default_value_t = 100)]
+        heartbeat_ms: u64,
+        #[command(flatten)]
+        target: DeviceTarget,
+    },
+    /// Send the emergency stop and wait for its acknowledgement.
+    #[command(after_help = EXIT_CODES)]
+    Estop {
+        #[command(flatten)]
+        target: DeviceTarget,
+    },
 }
 
 /// `myostim record …`

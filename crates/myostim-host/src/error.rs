@@ -100,6 +100,15 @@ pub enum Error {
     /// A simulation setting is invalid.
     #[error("simulation: {0}")]
     Settings(String),
+    /// The device link failed: the port, and what went wrong (a refusal names its
+    /// reason).
+    #[error("device on {port}: {message}")]
+    Link {
+        /// The serial port (or "simulated device", "QEMU").
+        port: String,
+        /// What went wrong.
+        message: String,
+    },
     /// The simulation refused to start or stopped.
     #[error("simulation: {0}")]
     Simulation(SimError),

@@ -23,6 +23,8 @@
 //!   activation → excitation → stimulus, and paper 2's activation scaling fit;
 //!   [`csvtable`]: the numeric CSV tables they read and write.
 //! * [`coactuation`]: hybrid-orthosis co-actuation (paper 3, M7) on Clarabel.
+//! * [`link`]: the device link: a serial client of the stimulator, and a simulated
+//!   device on a pseudo-terminal.
 #![deny(missing_docs)]
 
 pub mod coactuation;
@@ -33,6 +35,7 @@ pub mod identify;
 pub mod invert;
 pub mod io;
 pub mod limits;
+pub mod link;
 pub mod model;
 pub mod muscle;
 pub mod opensim;

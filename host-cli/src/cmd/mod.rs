@@ -1,6 +1,7 @@
 //! One file per subcommand.
 
 mod coactuate;
+mod device;
 mod identify;
 mod invert;
 mod limits;
@@ -29,5 +30,6 @@ pub fn run(cli: &Cli) -> anyhow::Result<()> {
         Command::Synthesize(args) => synthesize::run(args, cli.quiet),
         Command::SynthesisTable { reports } => synthesize::table(reports),
         Command::Coactuate(args) => coactuate::run(args, cli.quiet),
+        Command::Device(d) => device::run(d, cli.quiet),
     }
 }

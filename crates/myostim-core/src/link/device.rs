@@ -109,6 +109,8 @@ pub struct LinkDevice {
     state: State,
     now_us: u64,
     run_start_us: u64,
+    /// The device's clock when the last run ended.
+    run_end_us: Option<u64>,
     rx: FrameDecoder,
     /// The last request handled and its answer (a retransmission gets it again).
     last: Option<(u16, Report)>,
@@ -139,6 +141,7 @@ impl LinkDevice {
             state: State::Empty,
             now_us: 0,
             run_start_us: 0,
+            run_end_us: None,
             rx: FrameDecoder::new(),
             last: None,
             answer: None,
@@ -203,8 +206,13 @@ impl LinkDevice {
         }
     }
 
+    /// The run's clock: now while a run is on, its end once it ended.
     fn run_us(&self) -> u64 {
-        self.now_us.saturating_sub(self.run_start_us)
+        let now = match (self.state, self.run_end_us) {
+            (State::Running, _) | (_, None) => self.now_us,
+            (_, Some(end)) => end,
+        };
+        now.saturating_sub(self.run_start_us)
     }
 
     /// The emergency stop, now (a receive interrupt that recognised the emergency
@@ -241,6 +249,7 @@ impl LinkDevice {
             .as_ref()
             .map_or(0, |p| p.supervisor_ref().emitted());
         let t_us = self.run_us();
+        self.run_end_us = Some(self.now_us);
         self.queue(Telemetry::Ended { t_us, why, emitted });
         self.state = match why {
             EndReason::EmergencyStop => State::EmergencyStopped,
@@ -580,6 +589,7 @@ impl LinkDevice {
                 let player = Player::new(&pattern, effective).map_err(play_refusal)?;
                 self.player = Some(player);
                 self.run_start_us = self.now_us;
+                self.run_end_us = None;
                 self.state = State::Running;
                 Ok(Reply::Started { n: self.sent })
             }

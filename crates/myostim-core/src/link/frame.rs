@@ -172,3 +172,9 @@ impl FrameDecoder {
         Fed::Frame
     }
 }
+
+/// The message in a frame's payload ([`FrameDecoder::payload`]): `None` if it does not
+/// parse as a `T`.
+pub fn parse<'a, T: serde::Deserialize<'a>>(payload: &'a [u8]) -> Option<T> {
+    postcard::from_bytes(payload).ok()
+}

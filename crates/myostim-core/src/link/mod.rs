@@ -263,7 +263,7 @@ pub struct Status {
     pub state: State,
     /// The device's clock (µs since power-up, a tick at a time).
     pub now_us: u64,
-    /// The playing (or last) run's clock (µs).
+    /// The playing run's clock, or where the last run ended on it (µs).
     pub run_us: u64,
     /// Pulses emitted in the current (or last) run.
     pub emitted: u64,
