@@ -153,6 +153,12 @@ pub fn run(cmd: &DeviceCommand, quiet: bool) -> Result<()> {
             };
             let r = link::run(&mut c.client, &bytes, pattern.end.0, &options, &stop)
                 .map_err(link_err(&c.name))?;
+            if r.interrupted {
+                bail!(
+                    "interrupted: emergency stop sent to {} and acknowledged; no output written",
+                    c.name
+                );
+            }
             let t = &r.telemetry;
             if t.lost > 0 {
                 bail!(
@@ -202,9 +208,6 @@ pub fn run(cmd: &DeviceCommand, quiet: bool) -> Result<()> {
                 if let Some((p, _)) = &recording {
                     println!("wrote {}", p.display());
                 }
-            }
-            if r.interrupted {
-                bail!("interrupted: emergency stop sent and acknowledged");
             }
             Ok(())
         }

@@ -42,7 +42,7 @@ pub const RX_BYTES_PER_TICK: usize = 48;
 /// The most frames written per tick without a pulse.
 pub const TX_FRAMES_PER_TICK: usize = 3;
 /// Telemetry records the device queues (pulses and events not yet sent).
-pub const TELEMETRY_QUEUE: usize = 48;
+pub const TELEMETRY_QUEUE: usize = 24;
 
 /// Where the device's frames go: a transmit buffer drained by the UART (interrupt or
 /// DMA), never waited for.

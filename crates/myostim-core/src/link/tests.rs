@@ -932,3 +932,26 @@ fn a_non_urgent_frame_waits_for_a_tick_without_a_pulse() {
         .iter()
         .any(|r| matches!(r, Report::Ack { seq: 78, .. })));
 }
+
+/// The device's state leaves room in the firmware's RAM budget (40 KiB with the stack
+/// and the rest) for 6 KiB of stack: measured on the host, whose `usize` and pointers
+/// are twice the MCU's, so an upper bound of the MCU's size.
+#[test]
+fn the_device_state_fits_in_34_kib() {
+    let n = core::mem::size_of::<LinkDevice>();
+    std::println!(
+        "LinkDevice {n} B (DevicePattern {} B, Player {} B, StreamDecoder {} B)",
+        core::mem::size_of::<DevicePattern>(),
+        core::mem::size_of::<crate::stimulator::Player<f32>>(),
+        core::mem::size_of::<crate::device::StreamDecoder>()
+    );
+    assert!(n <= 34 * 1024, "{n} B");
+}
+
+#[test]
+fn the_estop_frame_is_fixed_and_short() {
+    let (f, n) = estop_frame();
+    std::println!("estop frame: {:02x?}", &f[..n]);
+    assert_eq!(n, 8);
+    assert_eq!(decode_all(&f[..n]).len(), 1);
+}
