@@ -107,7 +107,7 @@ pub(crate) fn to_py(e: Error) -> PyErr {
             PatternError::new_err(msg)
         }
         Error::LimitsSyntax { .. } | Error::LimitsValue { .. } => LimitsError::new_err(msg),
-        Error::Device { .. } => DeviceError::new_err(msg),
+        Error::Device { .. } | Error::Link { .. } => DeviceError::new_err(msg),
         Error::Violations { .. } => ViolationError::new_err(msg),
         Error::Settings(_) | Error::Simulation(_) => SimulationError::new_err(msg),
         Error::Table { .. } => TableError::new_err(msg),
