@@ -4,6 +4,7 @@
 
 mod args;
 mod coactuation;
+mod device;
 mod errors;
 mod identify;
 mod muscle;
@@ -376,6 +377,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     record::register(m)?;
     synthesis::register(m)?;
     coactuation::register(m)?;
+    device::register(m)?;
     m.add(
         "PULSE_WIDTH_CEILING_US",
         myostim_core::units::PULSE_WIDTH_CEILING_US,

@@ -202,6 +202,45 @@ def supervise(pattern: Pattern, limits: Optional[Limits] = None, *, tick_us: int
     the watchdog. A pattern that breaks the limits raises ``ViolationError`` listing every
     violation."""
 
+class Telemetry(TypedDict):
+    pulses: dict[str, npt.NDArray[Union[np.int64, np.float64]]]
+    """As ``Supervised["pulses"]``: every pulse the device delivered since ``start()``."""
+    events: dict[str, npt.NDArray[np.generic]]
+    """As ``Supervised["events"]``."""
+    ended: Optional[tuple[str, int]]
+    """``None`` while the run goes on, else the reason ("Finished", "Stopped",
+    "EmergencyStop", "Watchdog") and its time on the run's clock (µs)."""
+    lost: int
+    """Telemetry records lost on the way."""
+
+class Device:
+    """The stimulator over its serial link, as a context manager (leaving the block
+    while a pattern plays sends an emergency stop). ``auto_heartbeat`` feeds the
+    device's watchdog every 100 ms from a thread while a pattern plays."""
+
+    def __init__(self, port: str, *, auto_heartbeat: bool = True) -> None: ...
+    @staticmethod
+    def sim(limits: Optional[Limits] = None, *, auto_heartbeat: bool = True) -> "Device":
+        """A simulated device (the firmware's link code on a pseudo-terminal)."""
+    @property
+    def port(self) -> str: ...
+    def info(self) -> dict[str, Any]:
+        """``protocol``, ``firmware``, ``channels``, ``max_samples``, ``max_chunk``,
+        ``max_upload`` (bytes), ``tick_us``."""
+    def upload(self, pattern: Union[Pattern, bytes], limits: Optional[Limits] = None) -> dict[str, int]:
+        """Uploads and commits; ``DeviceError`` names the device's reason for a refusal."""
+    def start(self) -> None: ...
+    def stop(self) -> None: ...
+    def estop(self) -> float:
+        """The emergency stop; returns the time to its acknowledgement (s)."""
+    def rearm(self) -> None: ...
+    def heartbeat(self) -> None: ...
+    def telemetry(self, timeout_s: float = 0.0) -> Telemetry:
+        """What was delivered since ``start()``, waiting at most ``timeout_s`` for the end."""
+    def close(self) -> None: ...
+    def __enter__(self) -> "Device": ...
+    def __exit__(self, *args: Any) -> bool: ...
+
 class KneeModel:
     """The seated knee model: quadriceps, hamstrings and shank (MODELS.md M1)."""
 
