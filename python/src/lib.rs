@@ -5,6 +5,7 @@
 mod args;
 mod arrays;
 mod coactuation;
+mod device;
 mod errors;
 mod identify;
 mod muscle;
@@ -406,6 +407,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     synthesis::register(m)?;
     coactuation::register(m)?;
     opensim::register(m)?;
+    device::register(m)?;
     m.add(
         "PULSE_WIDTH_CEILING_US",
         myostim_core::units::PULSE_WIDTH_CEILING_US,

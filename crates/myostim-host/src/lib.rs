@@ -29,6 +29,8 @@
 //! * [`bounds`]: the ranges of settings and the most work and memory a run may take.
 //! * [`text`]: text from inputs made safe to show on a terminal and in SVG (control and
 //!   bidirectional-override characters escaped).
+//! * [`link`]: the device link: a serial client of the stimulator, and a simulated
+//!   device on a pseudo-terminal.
 #![deny(missing_docs)]
 
 pub mod bounds;
@@ -41,6 +43,7 @@ pub mod invert;
 pub mod io;
 pub mod limits;
 pub mod linalg;
+pub mod link;
 pub mod model;
 pub mod muscle;
 pub mod opensim;
