@@ -160,17 +160,18 @@ def test_thelen_without_velocity_differentiates_the_lengths() -> None:
 
 def test_bytes_and_complex_arrays_are_type_errors_naming_the_argument() -> None:
     # numpy's forced cast would read b"\x00\xff" as numbers and keep only the real
-    # part of a complex array; both are refused, the argument named.
+    # part of a complex array; both are refused, the argument named (pyo3 adds
+    # "while processing '<argument>'").
     t = np.linspace(0.0, 0.2, 21)
-    with pytest.raises(TypeError, match="argument 'pulse_times_s'.*not bytes"):
+    with pytest.raises(TypeError, match="(?s)not bytes.*'pulse_times_s'"):
         myostim.ding_force(b"\x00\xff", t)  # type: ignore[arg-type]
-    with pytest.raises(TypeError, match="argument 'pulse_times_s'.*not bytearray"):
+    with pytest.raises(TypeError, match="(?s)not bytearray.*'pulse_times_s'"):
         myostim.ding_force(bytearray(b"\x00\xff"), t)  # type: ignore[arg-type]
-    with pytest.raises(TypeError, match="argument 't_eval_s'.*complex128"):
+    with pytest.raises(TypeError, match="(?s)complex128.*'t_eval_s'"):
         myostim.ding_force([0.0, 0.1], t.astype(complex))
-    with pytest.raises(TypeError, match="argument 'activation'.*complex"):
+    with pytest.raises(TypeError, match="(?s)complex.*'activation'"):
         myostim.invert_activation(t, np.full(21, 0.5 + 0.1j), frequency_hz=30.0)
-    with pytest.raises(TypeError, match="argument 't_eval_s'.*str"):
+    with pytest.raises(TypeError, match="(?s)not str.*'t_eval_s'"):
         myostim.ding_force([0.0], "0.1")  # type: ignore[arg-type]
     # Real arrays of any real dtype still work.
     f = myostim.ding_force(np.array([0, 1], dtype=np.int32), t)
