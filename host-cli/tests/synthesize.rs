@@ -100,30 +100,36 @@ fn synthesize_quad_tracking_writes_a_pattern_the_simulator_reads_back() {
 fn bad_input_fails_with_a_message_and_writes_nothing() {
     let d = Scratch::new("bad");
     let out = d.path("p.json");
-    for (args, needle) in [
+    // Out of an option's range: a usage error (2) naming it; else the synthesis' (1).
+    for (args, code, needle) in [
         (
             vec!["--strategy", "tracking", "--duration", "0"],
-            "duration_s = 0",
+            2,
+            "'--duration <DURATION>': 0 is outside (0, 60]",
         ),
         (
             vec!["--strategy", "tracking", "--weights", "1,2"],
+            1,
             "weights '1,2'",
         ),
         (
             vec!["--strategy", "point-to-point", "--target-deg", "90"],
+            1,
             "no movement",
         ),
         (
             vec!["--strategy", "tracking", "--samples", "0"],
-            "n_samples = 0",
+            2,
+            "'--samples <SAMPLES>': 0 is not in 1..=500",
         ),
     ] {
         let mut a = vec!["synthesize", "--quiet", "--out", &out];
         a.extend(args);
-        let (code, _, stderr) = run(&a);
-        assert_eq!(code, Some(1), "{a:?}: {stderr}");
+        let (c, _, stderr) = run(&a);
+        assert_eq!(c, Some(code), "{a:?}: {stderr}");
+        let start = if code == 1 { "Error: " } else { "error: " };
         assert!(
-            stderr.starts_with("Error: ") && stderr.contains(needle),
+            stderr.starts_with(start) && stderr.contains(needle),
             "{a:?}: {stderr}"
         );
         assert!(!stderr.contains("panicked"));
