@@ -280,11 +280,9 @@ pub fn simulate_knee_in<T: Real>(
         return Err(Error::Settings("output_every must be at least 1".into()));
     }
     if !(1..=knee::MAX_STEP_US).contains(&options.step_us) {
-        return Err(Error::Settings(format!(
-            "step_us = {} is outside [1, {}] µs",
-            options.step_us,
-            knee::MAX_STEP_US
-        )));
+        return Err(Error::Simulation(knee::SimError::BadStep {
+            step_us: options.step_us,
+        }));
     }
     let rows = (duration.0 / options.step_us) / u64::from(options.output_every) + 2;
     if rows > crate::bounds::MAX_SAMPLES {
@@ -296,7 +294,10 @@ pub fn simulate_knee_in<T: Real>(
         )));
     }
     if let Some(a) = options.initial_angle_deg {
-        INITIAL_ANGLE_DEG.check("initial_angle_deg", "deg", a)?;
+        if !a.is_finite() {
+            return Err(Error::Settings(format!("initial angle {a}°: not finite")));
+        }
+        INITIAL_ANGLE_DEG.check("initial angle initial_angle_deg", "deg", a)?;
     }
     let inputs = knee_inputs(pattern)?;
     let params_t: KneeParams<T> = params.cast();
