@@ -1,4 +1,4 @@
-//! The whole identification protocol (MODELS.md M6; issue 7's budget: at most 1 s):
+//! The whole identification protocol (docs/models.md M6; budget: at most 1 s):
 //! steps (a)–(e) with the second pass of (c)–(e), from a prior (the default model) to a
 //! subject that differs from it in every identified parameter; the Fcm update; and the
 //! CLI's path (the protocol folder read from disk, then identified).

@@ -1,4 +1,4 @@
-//! One step of each muscle model of MODELS.md M2–M4 (f32 as on the MCU, f64 as on the
+//! One step of each muscle model of docs/models.md M2–M4 (f32 as on the MCU, f64 as on the
 //! host), and the inversion of a 1 s activation history.
 //!
 //! Run: `cargo bench -p myostim-benches --bench muscle_models`.

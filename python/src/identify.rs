@@ -1,4 +1,4 @@
-//! Identification (MODELS.md M6): `identify` and `simulate_protocol`, over
+//! Identification (docs/models.md M6): `identify` and `simulate_protocol`, over
 //! `myostim_host::identify`. Conversion only; the GIL is released while computing.
 
 use std::path::PathBuf;

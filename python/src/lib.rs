@@ -28,7 +28,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict, PyMapping};
 
-/// The seated knee model (quadriceps, hamstrings, shank; MODELS.md M1).
+/// The seated knee model (quadriceps, hamstrings, shank; docs/models.md M1).
 #[pyclass(module = "myostim._native", frozen)]
 #[derive(Debug, Clone)]
 struct KneeModel {

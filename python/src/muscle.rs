@@ -1,4 +1,4 @@
-//! Python faces of the muscle models (MODELS.md M2–M4): `thelen2003_simulate`,
+//! Python faces of the muscle models (docs/models.md M2–M4): `thelen2003_simulate`,
 //! `ding_force`, `invert_activation`, `fit_activation_scaling`. Conversion only; the
 //! work is myostim-host's.
 

@@ -1,4 +1,4 @@
-"""myostim.synthesize and myostim.SynthesisCost (paper 1's strategies; MODELS.md M5)."""
+"""myostim.synthesize and myostim.SynthesisCost (paper 1's strategies; docs/models.md M5)."""
 
 from __future__ import annotations
 

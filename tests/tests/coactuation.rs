@@ -1,4 +1,4 @@
-//! Hybrid-orthosis co-actuation (paper 3, MODELS.md M7) on the gait2392 cycle in
+//! Hybrid-orthosis co-actuation (paper 3, docs/models.md M7) on the gait2392 cycle in
 //! `data/gait2392_walk`: step 1 against the dataset's own rigid-tendon geometry; step 2's
 //! torque equality (1e-6 N·m), bounds and assist sign at every frame for CF1–CF4; CF4
 //! against CF1; δ's direction; the strict force model's infeasible frames; fatigue and
@@ -179,9 +179,9 @@ fn cf4_largest_effort_is_no_larger_than_cf1s() {
 }
 
 /// δ weights the muscle term of eq. 5 (`δ·Σh1ⁿ + (1 − δ)·Σh2ⁿ`), so raising δ makes
-/// muscle effort dearer and moves torque to the motors. (Paper 3's prose, and issue 8,
+/// muscle effort dearer and moves torque to the motors. (Paper 3's prose,
 /// say the opposite, "a higher value of δ prioritizes muscle actuation"; the equation
-/// as printed and MODELS.md M7 are what is implemented. See docs/coactuation.md.)
+/// as printed and docs/models.md M7 are what is implemented. See docs/coactuation.md.)
 #[test]
 fn raising_delta_shifts_torque_from_the_muscles_to_the_motors_as_eq5_weights_it() {
     let (d, c) = load();

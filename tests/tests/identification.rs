@@ -1,4 +1,4 @@
-//! Identification of the knee model (MODELS.md M6; paper 1 §2.3.3): recovery of a
+//! Identification of the knee model (docs/models.md M6; paper 1 §2.3.3): recovery of a
 //! known model from simulated protocols, noise-free and with realistic noise, the Fcm
 //! update, and the errors for data that cannot determine a parameter.
 
@@ -356,7 +356,7 @@ fn tracking_on_subject(model: &KneeParams<f64>) -> (f64, f64, Status) {
 
 const CLOSED_LOOP_TARGET_DEG: f64 = 45.0;
 
-/// Closing the loop with the synthesis (issue 7): identify the subject from a noisy
+/// Closing the loop with the synthesis: identify the subject from a noisy
 /// protocol ([`Noise::REALISTIC`], seed 1), synthesise tracking on the identified model,
 /// play the pattern on the subject. Seen (docs/identification.md): 1.34 % (seeds 1–5 and
 /// 11: 1.34–1.70 %), against 1.30 % for the same synthesis on the subject itself and

@@ -1,4 +1,4 @@
-//! The knee model of MODELS.md M1 as a whole: the default model's behaviour against
+//! The knee model of docs/models.md M1 as a whole: the default model's behaviour against
 //! paper 1's subjects, f32 against f64, and convergence as the step halves.
 
 use myostim_core::knee::KneeParams;

@@ -1,4 +1,4 @@
-//! The muscle models of the core against references (MODELS.md M2–M4): Thelen 2003
+//! The muscle models of the core against references (docs/models.md M2–M4): Thelen 2003
 //! against OpenSim 4.6 (`tests/golden/opensim/`, made by `tools/opensim_reference.py`),
 //! the Ding family's published behaviour, fatigue time constants, inversion round
 //! trips; f32 and f64.

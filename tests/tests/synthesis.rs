@@ -1,4 +1,4 @@
-//! Pattern synthesis (paper 1 §2.2, §3.1; MODELS.md M5) on the default knee model:
+//! Pattern synthesis (paper 1 §2.2, §3.1; docs/models.md M5) on the default knee model:
 //! exact derivatives against finite differences, paper 1's findings, bounds and the
 //! supervisor, and bad input.
 //!

@@ -1,5 +1,5 @@
 //! FES activation: the Hammerstein model of Gföhler et al. 2004 (papers 2 and 3;
-//! MODELS.md M2) and the first-order activation of Nagano & Gerritsen 2001.
+//! docs/models.md M2) and the first-order activation of Nagano & Gerritsen 2001.
 //!
 //! ## The static nonlinearity: excitation `e = Su·Sf`
 //!
@@ -54,7 +54,7 @@
 //!
 //! ## Defaults (illustrative; every value is settable)
 //!
-//! * `Te = 25 ms` (MODELS.md M2: typical Te).
+//! * `Te = 25 ms` (docs/models.md M2: typical Te).
 //! * `Trise = 15 ms`, `Tfall = 50 ms`: the activation and deactivation time constants of
 //!   Thelen 2003 / OpenSim's Thelen2003Muscle, the usual literature values for these
 //!   lags; neither paper gives numbers.

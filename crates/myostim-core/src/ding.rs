@@ -1,5 +1,5 @@
 //! The Ding force–fatigue family, the standard model of the FES optimal-control field
-//! (MODELS.md M4), with pyomeca/cocofest's constants.
+//! (docs/models.md M4), with pyomeca/cocofest's constants.
 //!
 //! ## Ding 2003 (Ding, Wexler & Binder-Macleod, J Electromyogr Kinesiol 13:575)
 //!

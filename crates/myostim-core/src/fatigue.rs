@@ -1,5 +1,5 @@
 //! Muscle fatigue as a fitness factor ψ that scales the force capacity (papers 3;
-//! MODELS.md M4).
+//! docs/models.md M4).
 //!
 //! * [`RienerFatigue`] (Riener et al. 1996; paper 3 eq. 19):
 //!
@@ -13,7 +13,7 @@
 //!   `ψ(t + h) = ψ∞ + (ψ − ψ∞)·exp(−λ·h)` (no step-size error, unconditionally stable;
 //!   with a sampled activation, the sample is held over its interval). Under full
 //!   activation ψ falls to ψmin with time constant Tfat; at rest it recovers to 1 with
-//!   time constant Trec. Defaults ψmin 0.2, Tfat 30 s, Trec 50 s (MODELS.md M4: the
+//!   time constant Trec. Defaults ψmin 0.2, Tfat 30 s, Trec 50 s (docs/models.md M4: the
 //!   values in use elsewhere; paper 3 takes Riener's constants, which it does not print).
 //!   The activation is clamped to [0, 1].
 //! * [`ExponentialFatigue`] (paper 3 eq. 18): `ψ(t) = exp(−C1·t − C2) + C3` with

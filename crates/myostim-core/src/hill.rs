@@ -1,5 +1,5 @@
 //! The Hill-type contraction of Thelen 2003 exactly as OpenSim 4.6's
-//! `Thelen2003Muscle` computes it (MODELS.md M3; Thelen, J Biomech Eng 125:70, 2003).
+//! `Thelen2003Muscle` computes it (docs/models.md M3; Thelen, J Biomech Eng 125:70, 2003).
 //!
 //! Notation: `l̃ = lce/lopt` (normalised fibre length), tendon strain `x = lT/lTs − 1`,
 //! `ṽ = vce/(vmax·lopt)` (normalised fibre velocity), `F0` the maximal isometric force.

@@ -1,4 +1,4 @@
-//! Inversion of the Hammerstein activation (paper 3 §2.5.2; MODELS.md M2): from an
+//! Inversion of the Hammerstein activation (paper 3 §2.5.2; docs/models.md M2): from an
 //! activation history back to the excitation, then to a stimulus profile.
 //!
 //! ## Activation → excitation ([`excitation_from_activation`])

@@ -1,5 +1,5 @@
 //! The seated knee moved by stimulated quadriceps and hamstrings (paper 1 §2.1.1;
-//! MODELS.md M1), and its deterministic fixed-step simulation.
+//! docs/models.md M1), and its deterministic fixed-step simulation.
 //!
 //! θ is knee flexion (rad, 0 = full extension), θ0 the rest angle (π/2 seated, shank
 //! vertical), θr = θ0 − θ. The MTU lengths (eq. 1) are `Lq = Lq,ext + r1·θ` and
@@ -159,7 +159,7 @@ impl<T: Real> KneeParams<T> {
 }
 
 impl<T: Real> Default for KneeParams<T> {
-    /// **Illustrative** parameters of an adult seated knee (MODELS.md M1). The papers'
+    /// **Illustrative** parameters of an adult seated knee (docs/models.md M1). The papers'
     /// identified values are not public; these were chosen so that the model behaves
     /// like paper 1's subjects, with typical adult magnitudes:
     ///

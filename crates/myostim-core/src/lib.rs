@@ -14,7 +14,7 @@
 //! * [`units`]: typed stimulation quantities and their absolute ceilings.
 //! * [`pattern`]: the stimulation pattern (channels of piecewise-constant samples) and
 //!   the pulse timing it implies.
-//! * [`muscle`]: the multi-scale (Huxley-based) muscle of Benoussaad et al. (MODELS.md M1).
+//! * [`muscle`]: the multi-scale (Huxley-based) muscle of Benoussaad et al. (docs/models.md M1).
 //! * [`knee`]: the seated knee joint moved by quadriceps and hamstrings, its default
 //!   parameter set and its deterministic fixed-step simulation.
 //! * [`stim`]: biphasic, charge-balanced pulses in integer units, and pulse commands.
@@ -26,7 +26,7 @@
 //!   and the stimulator's side of it ([`link::LinkDevice`]).
 //! * [`activation`]: the Hammerstein FES activation (recruitment Su, Watanabe frequency
 //!   factor Sf, second-order linear dynamics) and the Nagano–Gerritsen first-order
-//!   activation (MODELS.md M2).
+//!   activation (docs/models.md M2).
 //! * [`hill`]: the Thelen 2003 Hill-type muscle as OpenSim 4.6 computes it (M3).
 //! * [`fatigue`]: the Riener-type fitness ODE and paper 3's exponential fatigue (M4).
 //! * [`ding`]: the Ding force–fatigue family: Ding 2003, Ding 2007 (pulse width),
@@ -36,7 +36,7 @@
 #![cfg_attr(not(test), no_std)]
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
-// The real-time path must not panic (STYLE.md 7): no unwrap, expect, panic or
+// The real-time path must not panic: no unwrap, expect, panic or
 // indexing that can fail outside tests.
 #![cfg_attr(
     not(test),

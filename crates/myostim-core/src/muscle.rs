@@ -1,5 +1,5 @@
 //! The multi-scale (Huxley-based) muscle of Benoussaad et al. 2013 (paper 1 §2.1.2;
-//! MODELS.md M1), after El Makssoud et al. 2011.
+//! docs/models.md M1), after El Makssoud et al. 2011.
 //!
 //! Per muscle, the stimulation drives two things:
 //!
@@ -53,7 +53,7 @@ use crate::Real;
 /// The floor of the CE strain-rate denominator, as a fraction of `ks·Lc0`.
 pub const DENOMINATOR_FLOOR: f64 = 1.0e-3;
 
-/// Parameters of one stimulated muscle (MODELS.md M1). All are settable and
+/// Parameters of one stimulated muscle (docs/models.md M1). All are settable and
 /// identifiable; see [`crate::knee::KneeParams::default`] for the illustrative values.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MuscleParams<T = f64> {

@@ -1,4 +1,4 @@
-//! The umbrella float trait of the core (STYLE.md 4).
+//! The umbrella float trait of the core.
 
 use core::fmt::Debug;
 use core::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};

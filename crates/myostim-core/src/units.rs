@@ -1,4 +1,4 @@
-//! Typed stimulation quantities (STYLE.md 5).
+//! Typed stimulation quantities.
 //!
 //! Each quantity is a newtype around the float type whose constructor refuses
 //! non-finite and negative values, so that a NaN or a negative width can never reach

@@ -1,4 +1,4 @@
-//! The host's error type: one enum with structured fields (STYLE.md 6).
+//! The host's error type: one enum with structured fields.
 
 use std::path::PathBuf;
 

@@ -1,4 +1,4 @@
-//! Model inversion over whole histories (MODELS.md M2; paper 3 §2.5.2): an activation
+//! Model inversion over whole histories (docs/models.md M2; paper 3 §2.5.2): an activation
 //! history → excitation → stimulus profile, with the unreachable samples reported, and
 //! paper 2's activation scaling fit (eq. 10).
 

@@ -125,7 +125,7 @@ impl MuscleFile {
 
 const HEADER: &str = "\
 # myostim knee model: the seated knee moved by stimulated quadriceps and hamstrings
-# (multi-scale Huxley-based muscle, Benoussaad et al.; MODELS.md M1).
+# (multi-scale Huxley-based muscle, Benoussaad et al.; docs/models.md M1).
 # Units are in the key names (SI; pulse width in µs). Every key is required.
 ";
 

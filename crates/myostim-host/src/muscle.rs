@@ -1,4 +1,4 @@
-//! Runs of the core's muscle models over whole histories (MODELS.md M3, M4): the
+//! Runs of the core's muscle models over whole histories (docs/models.md M3, M4): the
 //! Thelen 2003 muscle driven by an activation (or excitation) and a musculotendon
 //! length history, and the Ding family's force under a pulse train. The CLI's
 //! `myostim muscle …` and Python's `thelen2003_simulate` / `ding_force` call these.

@@ -294,7 +294,7 @@ class Device:
     def __exit__(self, *args: Any) -> bool: ...
 
 class KneeModel:
-    """The seated knee model: quadriceps, hamstrings and shank (MODELS.md M1)."""
+    """The seated knee model: quadriceps, hamstrings and shank (docs/models.md M1)."""
 
     @staticmethod
     def default() -> "KneeModel": ...
@@ -324,7 +324,7 @@ class KneeModel:
     def __reduce__(self) -> tuple[Any, tuple[str, Any]]:
         """Pickling (``myostim._restore``), exact."""
 
-# --- Muscle models (MODELS.md M2–M4) ---------------------------------------------
+# --- Muscle models (docs/models.md M2–M4) ---------------------------------------------
 
 def thelen2003_simulate(
     t: _Values,
@@ -421,7 +421,7 @@ def synthesize(
     target_deg: float = 45.0,
     max_iterations: int = 60,
 ) -> dict[str, Any]:
-    """Synthesises a stimulation pattern (paper 1's strategies; MODELS.md M5).
+    """Synthesises a stimulation pattern (paper 1's strategies; docs/models.md M5).
 
     Returns a dict: ``pattern`` (Pattern), ``trajectory`` (columns as
     ``KneeModel.simulate``), ``reference_deg`` (array or None), ``criteria`` (E_art_W,

@@ -1,4 +1,4 @@
-//! Co-actuation under fatigue (paper 3 §2.6, eqs. 17–19; MODELS.md M4 and M7).
+//! Co-actuation under fatigue (paper 3 §2.6, eqs. 17–19; docs/models.md M4 and M7).
 //!
 //! The gait cycle is repeated for [`FatigueOptions::duration_s`] (whole cycles: the
 //! last cycle is completed). A cycle is the data's frames 0 … n−2 (frame n−1 is the

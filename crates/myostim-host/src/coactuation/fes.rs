@@ -1,4 +1,4 @@
-//! FES profiles from the co-actuation activations (paper 3 §2.5.2; MODELS.md M2): each
+//! FES profiles from the co-actuation activations (paper 3 §2.5.2; docs/models.md M2): each
 //! muscle's activation history inverted through the Hammerstein activation by the
 //! host's [`crate::invert::invert_activation`] (activation → excitation by the linear
 //! block, excitation → stimulus at a fixed frequency or a fixed intensity).

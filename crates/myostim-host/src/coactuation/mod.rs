@@ -1,4 +1,4 @@
-//! Hybrid-orthosis co-actuation (paper 3 §2.3–2.6; MODELS.md M7): how much of each
+//! Hybrid-orthosis co-actuation (paper 3 §2.3–2.6; docs/models.md M7): how much of each
 //! joint's net moment the orthosis motors give and how much the stimulated muscles
 //! give, per frame of a gait cycle, then each muscle's stimulation profile, with
 //! fatigue.

@@ -1,4 +1,4 @@
-//! Subject-specific identification of the knee model (paper 1 §2.3.3; MODELS.md M6),
+//! Subject-specific identification of the knee model (paper 1 §2.3.3; docs/models.md M6),
 //! with the Fcm update between sessions (paper 1 Table 2).
 //!
 //! The protocol (folder layout and CSV formats in [`protocol`] and

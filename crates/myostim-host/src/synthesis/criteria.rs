@@ -1,5 +1,5 @@
 //! The criteria of paper 1 §2.2.3 (eqs. 15–17) and §3.2 (eq. 19), computed from a
-//! simulated [`Trajectory`] (MODELS.md M5).
+//! simulated [`Trajectory`] (docs/models.md M5).
 //!
 //! Integrals are left-rectangle sums over the trajectory's rows (1 ms apart in a
 //! synthesis report), each row's value held until the next row.

@@ -1,4 +1,4 @@
-//! Optimal stimulation-pattern synthesis (paper 1 §2.2, §2.3.1; MODELS.md M5).
+//! Optimal stimulation-pattern synthesis (paper 1 §2.2, §2.3.1; docs/models.md M5).
 //!
 //! Finds the quadriceps and hamstrings pulse-width patterns (n samples per muscle, each
 //! held for `t_end/n`, at a fixed frequency and amplitude) that move the knee model as

@@ -1,4 +1,4 @@
-//! Reference trajectories of the synthesis (paper 1 §2.2.2, §2.3.1; MODELS.md M5).
+//! Reference trajectories of the synthesis (paper 1 §2.2.2, §2.3.1; docs/models.md M5).
 //!
 //! Angles are knee flexion in degrees (0 = full extension), times in seconds.
 //!
