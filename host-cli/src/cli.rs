@@ -202,9 +202,9 @@ pub enum DeviceCommand {
         /// Also write the run as an MCAP recording (/stim/pulses, /safety/events).
         #[arg(long, value_name = "FILE.mcap")]
         record: Option<PathBuf>,
-        /// Heartbeat period (ms); the device's watchdog stops it after its timeout
-        /// without one.
-        #[arg(long, default_value_t = 100)]
+        /// Heartbeat period (ms), in [10, 5000]; the device's watchdog stops it after
+        /// its timeout without one (a period at least the timeout is refused).
+        #[arg(long, default_value_t = 100, value_parser = RangedU64ValueParser::<u64>::new().range(10..=5_000))]
         heartbeat_ms: u64,
         #[command(flatten)]
         target: DeviceTarget,

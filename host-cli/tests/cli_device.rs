@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{fails, repo, run_ok, s, Scratch};
+use common::{fails, repo, run, run_ok, s, Scratch};
 use myostim_core::safety::Limits;
 use myostim_host::link::SimDevice;
 
@@ -114,18 +114,22 @@ fn refusals_name_their_reason_and_write_nothing() {
         &["/dev/does-not-exist", "cannot open"],
     );
     fails(&["device", "info"], &["--port PORT or --sim"]);
-    fails(
-        &[
-            "device",
-            "run",
-            s(&bin),
-            "--sim",
-            "--out",
-            s(&out),
-            "--heartbeat-ms",
-            "0",
-        ],
-        &["--heartbeat-ms 0"],
+    // A heartbeat period outside its range is a usage error naming the option.
+    let r = run(&[
+        "device",
+        "run",
+        s(&bin),
+        "--sim",
+        "--out",
+        s(&out),
+        "--heartbeat-ms",
+        "0",
+    ]);
+    assert_eq!(r.code, Some(2), "{}", r.stderr);
+    assert!(
+        r.stderr.contains("--heartbeat-ms") && r.stderr.contains("10..=5000"),
+        "{}",
+        r.stderr
     );
     assert!(sc.out_entries().is_empty());
     let r = run_ok(&["device", "estop", "--port", dev.port()]);

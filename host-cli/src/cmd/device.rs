@@ -134,9 +134,15 @@ pub fn run(cmd: &DeviceCommand, quiet: bool) -> Result<()> {
             heartbeat_ms,
             target,
         } => {
-            if *heartbeat_ms == 0 {
-                bail!("--heartbeat-ms 0: the heartbeat period must be at least 1 ms");
-            }
+            crate::cmd::check_paths(
+                &[("FILE", Some(file)), ("--limits", limits.as_deref())],
+                &[
+                    ("--out", Some(out)),
+                    ("--events", events.as_deref()),
+                    ("--record", record.as_deref()),
+                ],
+                false,
+            )?;
             let (bytes, pattern) = link::load_pattern(file, limits.as_deref())?;
             let mut c = connect(target)?;
             let stop = Arc::new(AtomicBool::new(false));
@@ -184,13 +190,16 @@ pub fn run(cmd: &DeviceCommand, quiet: bool) -> Result<()> {
                 }
                 None => None,
             };
-            myostim_host::io::write_atomic(out, |w| supervise::write_pulses_csv(&t.pulses, w))?;
+            // Every output prepared before any is put in place: all of them or none.
+            let mut outputs = myostim_host::io::Outputs::new();
+            outputs.file(out, |w| supervise::write_pulses_csv(&t.pulses, w))?;
             if let Some(ev) = events {
-                myostim_host::io::write_atomic(ev, |w| supervise::write_events_csv(&t.events, w))?;
+                outputs.file(ev, |w| supervise::write_events_csv(&t.events, w))?;
             }
             if let Some((path, b)) = &recording {
-                myostim_host::io::write_atomic(path, |w| w.write_all(b))?;
+                outputs.file(path, |w| w.write_all(b))?;
             }
+            outputs.commit()?;
             if !quiet {
                 let (why, at) = t
                     .ended
