@@ -236,7 +236,7 @@ def test_encode_decode_round_trip():
     for case in CASES:
         p = myostim.Pattern.load(case)
         data = p.encode()
-        assert isinstance(data, bytes) and data[0] == 1  # the version byte
+        assert isinstance(data, bytes) and data[0] == 2  # the version byte
         # CRC-32/ISO-HDLC of everything before it, little-endian (zlib's CRC-32).
         assert int.from_bytes(data[-4:], "little") == zlib.crc32(data[:-4])
         q = myostim.Pattern.decode(data)
@@ -334,7 +334,7 @@ def test_device_errors_say_why():
     cases = [
         (b"", "0 bytes: too short"),
         (data[:-1], "bad CRC"),
-        (with_crc(bytes([2]) + body[1:]), "version 2: this code reads version 1"),
+        (with_crc(bytes([3]) + body[1:]), "version 3: this code reads version 2"),
         (with_crc(body + b"\x00"), "1 bytes after the payload"),
         (with_crc(body[:-3]), "malformed payload"),
         (myostim.Pattern.load(CASES[0]).to_json().encode(), "device pattern: "),

@@ -57,7 +57,9 @@ def test_every_native_class_is_covered():
     classes = {n for n in dir(_native) if isinstance(getattr(_native, n), type)}
     exceptions = {n for n in classes if issubclass(getattr(_native, n), BaseException)}
     covered = {k.split()[0] for k in values()}
-    assert classes - exceptions == covered
+    # A Device is a connection to a stimulator (a resource, like a file), not a value:
+    # it is not sent between processes.
+    assert classes - exceptions - {"Device"} == covered
 
 
 def test_a_pickled_model_behaves_as_the_original():
