@@ -253,7 +253,7 @@ def supervise(pattern: Pattern, limits: Optional[Limits] = None, *, tick_us: int
     the watchdog. A pattern that breaks the limits raises ``ViolationError`` listing every
     violation."""
 
-@final
+@type_check_only
 class Telemetry(TypedDict):
     pulses: dict[str, npt.NDArray[Union[np.int64, np.float64]]]
     """As ``Supervised["pulses"]``: every pulse the device delivered since ``start()``."""
@@ -265,12 +265,13 @@ class Telemetry(TypedDict):
     lost: int
     """Telemetry records lost on the way."""
 
+@final
 class Device:
     """The stimulator over its serial link, as a context manager (leaving the block
     while a pattern plays sends an emergency stop). ``auto_heartbeat`` feeds the
     device's watchdog every 100 ms from a thread while a pattern plays."""
 
-    def __init__(self, port: str, *, auto_heartbeat: bool = True) -> None: ...
+    def __new__(cls, port: str, *, auto_heartbeat: bool = True) -> "Device": ...
     @staticmethod
     def sim(limits: Optional[Limits] = None, *, auto_heartbeat: bool = True) -> "Device":
         """A simulated device (the firmware's link code on a pseudo-terminal)."""
@@ -293,6 +294,7 @@ class Device:
     def __enter__(self) -> "Device": ...
     def __exit__(self, *args: Any) -> bool: ...
 
+@final
 class KneeModel:
     """The seated knee model: quadriceps, hamstrings and shank (docs/models.md M1)."""
 
