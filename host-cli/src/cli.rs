@@ -185,7 +185,8 @@ pub enum DeviceCommand {
         target: DeviceTarget,
     },
     /// Upload, start, feed the watchdog and collect what the device delivered, until the
-    /// pattern's end (Ctrl-C: emergency stop). Outputs as `pattern supervise` writes them.
+    /// pattern's end (Ctrl-C or SIGTERM: emergency stop, nothing written). Outputs as
+    /// `pattern supervise` writes them.
     #[command(after_help = EXIT_CODES)]
     Run {
         /// The pattern (JSON or device form).

@@ -141,3 +141,44 @@ fn refusals_name_their_reason_and_write_nothing() {
     let r = run_ok(&["device", "info", "--port", dev.port()]);
     assert!(r.stdout.contains("state EmergencyStopped"), "{}", r.stdout);
 }
+
+/// Ctrl-C (SIGINT) or SIGTERM while a pattern plays sends the emergency stop, waits for
+/// its acknowledgement and writes nothing (`device run`'s promise in `--help`).
+#[test]
+fn an_interrupted_run_sends_the_emergency_stop_and_writes_nothing() {
+    for signal in ["-INT", "-TERM"] {
+        let sc = Scratch::new("device", &format!("signal{signal}"));
+        let out = sc.out("p.csv");
+        let child = std::process::Command::new(common::BIN)
+            .args([
+                "device",
+                "run",
+                &repo("tests/golden/supervise/quadriceps_ramp_20hz.json"),
+                "--sim",
+                "--out",
+                s(&out),
+            ])
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        // The 5 s pattern plays in real time: well under way after 1.5 s.
+        std::thread::sleep(std::time::Duration::from_millis(1500));
+        let sent = std::process::Command::new("kill")
+            .args([signal, &child.id().to_string()])
+            .status()
+            .unwrap();
+        assert!(sent.success());
+        let r = child.wait_with_output().unwrap();
+        let stderr = String::from_utf8_lossy(&r.stderr);
+        assert_ne!(r.status.code(), Some(0), "{signal}: {stderr}");
+        assert!(
+            stderr.contains("emergency stop sent") && stderr.contains("acknowledged"),
+            "{signal}: {stderr}"
+        );
+        assert!(
+            sc.out_entries().is_empty(),
+            "{signal}: {:?}",
+            sc.out_entries()
+        );
+    }
+}
