@@ -36,34 +36,10 @@ const PLAY_US: u64 = 2_000_000;
 /// The player's tick (µs).
 const TICK_US: u32 = 1_000;
 
-/// xorshift64* (Vigna 2016): small, deterministic, good enough to pick mutations.
-struct Rng(u64);
+#[path = "support/rng.rs"]
+mod rng;
 
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
-    }
-    /// Uniform in `0..n` (n > 0).
-    fn below(&mut self, n: u64) -> u64 {
-        self.next() % n.max(1)
-    }
-    fn chance(&mut self, num: u64, den: u64) -> bool {
-        self.below(den) < num
-    }
-    fn unit(&mut self) -> f64 {
-        (self.next() >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
-
-fn env_u64(name: &str, default: u64) -> u64 {
-    std::env::var(name)
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(default)
-}
+use rng::{env_u64, Rng};
 
 /// A valid pattern (within the surface defaults most of the time) and its limits.
 fn random_pattern(r: &mut Rng) -> DevicePattern {

@@ -29,30 +29,10 @@ use myostim_core::units::{Current, Frequency, Micros, PulseWidth};
 /// Streams of a default run.
 const DEFAULT_INPUTS: u64 = 400;
 
-/// xorshift64* (as tests/tests/fuzz_device.rs).
-struct Rng(u64);
+#[path = "support/rng.rs"]
+mod rng;
 
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
-    }
-    fn below(&mut self, n: u64) -> u64 {
-        self.next() % n.max(1)
-    }
-    fn chance(&mut self, num: u64, den: u64) -> bool {
-        self.below(den) < num
-    }
-}
-
-fn env_u64(name: &str, default: u64) -> u64 {
-    std::env::var(name)
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(default)
-}
+use rng::{env_u64, Rng};
 
 fn sample(t: u64, pw: f32, ma: f32, hz: f32) -> Sample<f32> {
     Sample {
